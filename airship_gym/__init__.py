@@ -1,0 +1,16 @@
+"""airship_gym: reinforcement learning and control research on robotic airships.
+
+The nonlinear airship model of Azinheira, de Paiva & Bueno, "Influence of Wind Speed on Airship
+Dynamics" (JGCD 25(6), 2002), Eq. 23, for the AURORA project's AS800, with a constant wind in
+NED, vectored thrust, a tail motor and X fins.
+"""
+
+from .dynamics import ACTION_NAMES, STATE_NAMES, AirshipModel
+from .params import AirshipParams, lamb_factors
+from .simulator import Simulator
+from .wind import ConstantWind, NoWind
+
+__version__ = "0.1.0"
+
+__all__ = ["ACTION_NAMES", "STATE_NAMES", "AirshipModel", "AirshipParams", "ConstantWind",
+           "NoWind", "Simulator", "lamb_factors", "__version__"]

@@ -1,0 +1,367 @@
+"""Airship parameters: a frozen dataclass with units, loaded from a data file with provenance.
+
+Every physical value lives in a YAML file (``airship_gym/data/as800.yaml`` for the default
+AS800) next to its unit and its provenance tag: ``P`` from the seed paper, ``D`` derived
+exactly, ``E`` an engineering estimate with its assumption. :class:`AirshipParams` reads such a
+file, validates every value, and computes the derived quantities of the seed paper once:
+Lamb's added-mass factors, ``M_v``, ``J_v`` (Eq. 26), ``M_a``, ``J_a`` (Eq. 25), ``M_Ba``,
+``J_Ba`` and the generalized mass matrix ``Mbar_a`` (Eq. 24) with its inverse.
+
+All quantities are SI: m, kg, s, N, rad (angles in the data file are in degrees and are
+converted on load).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+__all__ = ["AirshipParams", "lamb_factors", "skew"]
+
+#: YAML group -> prefix of the dataclass field names of that group.
+_GROUP_PREFIX = {"fins": "fin_"}
+#: Fields given in degrees in the data file, stored in radians.
+_DEGREE_FIELDS = {"fin_angles", "fin_stall_angle", "fin_max_deflection", "vectoring_min",
+                  "vectoring_max"}
+
+
+def lamb_factors(fineness: float) -> tuple[float, float, float]:
+    """Lamb's added-mass factors of a prolate spheroid.
+
+    Parameters
+    ----------
+    fineness : float
+        Length over diameter, ``L / D > 1``.
+
+    Returns
+    -------
+    k1, k2, k_prime : float
+        Axial, transverse and rotational (pitch/yaw) factors: the added masses are
+        ``k1 m_B`` (axial) and ``k2 m_B`` (transverse), the added pitch and yaw inertia is
+        ``k_prime I_air`` with ``I_air = m_B (L^2 + D^2) / 20``.
+
+    Notes
+    -----
+    With eccentricity ``e = sqrt(1 - (D/L)^2)`` and ``l = ln((1 + e) / (1 - e))``::
+
+        alpha0 = 2 (1 - e^2) / e^3 (l / 2 - e)
+        beta0  = 1 / e^2 - (1 - e^2) / (2 e^3) l
+        k1 = alpha0 / (2 - alpha0),  k2 = beta0 / (2 - beta0)
+        k' = e^4 (beta0 - alpha0) / ((2 - e^2) (2 e^2 - (2 - e^2) (beta0 - alpha0)))
+
+    (Lamb, Hydrodynamics, Sec. 373; Munk 1924). At fineness 4 this gives 0.0816, 0.8598,
+    0.6079, Lamb's tabulated 0.082, 0.860, 0.608.
+    """
+    if not (math.isfinite(fineness) and fineness > 1.0):
+        raise ValueError(f"fineness must be a finite number > 1, got {fineness!r}")
+    e = math.sqrt(1.0 - 1.0 / fineness**2)
+    ln = math.log((1.0 + e) / (1.0 - e))
+    alpha0 = 2.0 * (1.0 - e**2) / e**3 * (0.5 * ln - e)
+    beta0 = 1.0 / e**2 - (1.0 - e**2) / (2.0 * e**3) * ln
+    k1 = alpha0 / (2.0 - alpha0)
+    k2 = beta0 / (2.0 - beta0)
+    d = beta0 - alpha0
+    kp = e**4 * d / ((2.0 - e**2) * (2.0 * e**2 - (2.0 - e**2) * d))
+    return k1, k2, kp
+
+
+def skew(a: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[a]x`` with ``[a]x b = a x b``."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
+@dataclass(frozen=True)
+class AirshipParams:
+    """Physical parameters of an airship, SI units, with the seed paper's derived matrices.
+
+    Build the default with :meth:`as800`, a user's own set with :meth:`from_file`, variants with
+    :meth:`replace` or :meth:`with_heaviness`. Every field is validated; an invalid value raises
+    ``ValueError`` naming the field.
+
+    Attributes (input)
+    ------------------
+    length, diameter : float
+        Hull length and diameter, m (an ellipsoid of revolution for the added masses).
+    volume : float
+        Envelope volume, m^3 (sets the buoyancy mass ``m_B = rho * volume``).
+    rho, g : float
+        Air density (kg/m^3) and gravity (m/s^2).
+    mass : float
+        Total mass ``m`` including the lifting gas, kg.
+    a_x, a_z : float
+        CG position relative to the CV in body axes, m (``OC = [a_x, 0, a_z]``).
+    J_x, J_y, J_z, J_xz : float
+        Vehicle inertia about the CV, kg m^2 (``J_xz`` the product of inertia).
+    L_pdot : float
+        Added roll inertia, kg m^2.
+    C_D0, eta_Cdc, eta_k : float
+        Axial drag coefficient on ``Vol^(2/3)``, cross-flow drag ``eta * C_dc``, Munk-moment
+        efficiency.
+    n_strips : int
+        Number of Gauss-Legendre stations of the cross-flow integral.
+    fin_angles : tuple of float
+        Roll angle of each fin's span, rad, from +y towards +z.
+    fin_area, fin_x, fin_radius, fin_lift_slope, fin_stall_angle, fin_efficiency,
+    fin_control_slope, fin_max_deflection : float
+        Fin area (m^2), aerodynamic-centre x (m) and radius (m), normal-force slope (1/rad),
+        stall angle (rad), efficiency, control slope (1/rad), deflection limit (rad).
+    engine_x, engine_y, engine_z : float
+        Engine position (the two engines at ``(x, +y, z)`` and ``(x, -y, z)``), m.
+    thrust_max : float
+        Maximum thrust per engine, N.
+    vectoring_min, vectoring_max : float
+        Common vectoring-angle limits, rad (0 forward, +pi/2 up).
+    tail_x, tail_thrust_max : float
+        Tail motor position (m) and lateral thrust limit (N).
+
+    Attributes (derived, computed once)
+    -----------------------------------
+    m, m_B : float
+        Mass and buoyancy mass, kg.
+    fineness, k1, k2, k_prime : float
+        Fineness ratio and Lamb's factors.
+    OC : ndarray (3,)
+        CG offset from the CV, m.
+    J, M_v, J_v, M_a, J_a, M_Ba, J_Ba : ndarray (3, 3)
+        Vehicle inertia about the CV, added mass and inertia (Eq. 26), apparent mass and inertia
+        (Eq. 25), apparent buoyancy mass and inertia (``J_B`` is that of the displaced air,
+        ``m_B (b^2 + c^2) / 5`` etc. for the spheroid).
+    Mbar_a, Mbar_a_inv : ndarray (6, 6)
+        Generalized apparent mass matrix of Eq. 24 and its inverse.
+    """
+
+    name: str
+    length: float
+    diameter: float
+    volume: float
+    rho: float
+    g: float
+    mass: float
+    a_x: float
+    a_z: float
+    J_x: float
+    J_y: float
+    J_z: float
+    J_xz: float
+    L_pdot: float
+    C_D0: float
+    eta_Cdc: float
+    eta_k: float
+    n_strips: int
+    fin_angles: tuple
+    fin_area: float
+    fin_x: float
+    fin_radius: float
+    fin_lift_slope: float
+    fin_stall_angle: float
+    fin_efficiency: float
+    fin_control_slope: float
+    fin_max_deflection: float
+    engine_x: float
+    engine_y: float
+    engine_z: float
+    thrust_max: float
+    vectoring_min: float
+    vectoring_max: float
+    tail_x: float
+    tail_thrust_max: float
+    #: Per-field (unit, tag, note) from the data file; informational only.
+    provenance: Mapping = field(default_factory=dict, compare=False, repr=False)
+
+    # derived, set in __post_init__
+    m: float = field(init=False, repr=False)
+    m_B: float = field(init=False, repr=False)
+    fineness: float = field(init=False, repr=False)
+    k1: float = field(init=False, repr=False)
+    k2: float = field(init=False, repr=False)
+    k_prime: float = field(init=False, repr=False)
+    OC: np.ndarray = field(init=False, repr=False, compare=False)
+    J: np.ndarray = field(init=False, repr=False, compare=False)
+    M_v: np.ndarray = field(init=False, repr=False, compare=False)
+    J_v: np.ndarray = field(init=False, repr=False, compare=False)
+    M_a: np.ndarray = field(init=False, repr=False, compare=False)
+    J_a: np.ndarray = field(init=False, repr=False, compare=False)
+    M_Ba: np.ndarray = field(init=False, repr=False, compare=False)
+    J_Ba: np.ndarray = field(init=False, repr=False, compare=False)
+    Mbar_a: np.ndarray = field(init=False, repr=False, compare=False)
+    Mbar_a_inv: np.ndarray = field(init=False, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ construction
+    def __post_init__(self) -> None:
+        self._validate()
+        set_ = object.__setattr__
+        m_B = self.rho * self.volume
+        fineness = self.length / self.diameter
+        k1, k2, kp = lamb_factors(fineness)
+        # Air-volume inertia of the spheroid about a transverse axis, m_B (L^2 + D^2) / 20.
+        I_air = m_B * (self.length**2 + self.diameter**2) / 20.0
+        OC = np.array([self.a_x, 0.0, self.a_z])
+        J = np.array([[self.J_x, 0.0, -self.J_xz], [0.0, self.J_y, 0.0],
+                      [-self.J_xz, 0.0, self.J_z]])
+        # Eq. 26 with positive added masses (Eq. 39): M_v = diag(a', b', b').
+        M_v = np.diag([k1 * m_B, k2 * m_B, k2 * m_B])
+        J_v = np.diag([self.L_pdot, kp * I_air, kp * I_air])
+        M_a = self.mass * np.eye(3) + M_v  # Eq. 25
+        J_a = J + J_v  # Eq. 25
+        # Inertia of the displaced air about O (used only by F_w with omega_w, zero here).
+        r2 = (self.diameter / 2.0) ** 2
+        J_B = np.diag([m_B * 2 * r2 / 5.0, I_air, I_air])
+        M_Ba = m_B * np.eye(3) + M_v
+        J_Ba = J_B + J_v
+        S_OC = skew(OC)
+        Mbar = np.block([[M_a, -self.mass * S_OC], [self.mass * S_OC, J_a]])  # Eq. 24
+        if not np.allclose(Mbar, Mbar.T, rtol=0.0, atol=1e-12):
+            raise ValueError("Mbar_a is not symmetric")
+        eig = np.linalg.eigvalsh(Mbar)
+        if eig.min() <= 0.0:
+            raise ValueError(
+                "Mbar_a is not positive definite (smallest eigenvalue "
+                f"{eig.min():.3g}): check mass, inertias (J_x, J_y, J_z, J_xz) and a_x, a_z"
+            )
+        for name, value in [("m", float(self.mass)), ("m_B", m_B), ("fineness", fineness),
+                            ("k1", k1), ("k2", k2), ("k_prime", kp), ("OC", OC), ("J", J),
+                            ("M_v", M_v), ("J_v", J_v), ("M_a", M_a), ("J_a", J_a),
+                            ("M_Ba", M_Ba), ("J_Ba", J_Ba), ("Mbar_a", Mbar),
+                            ("Mbar_a_inv", np.linalg.inv(Mbar))]:
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+            set_(self, name, value)
+
+    def _validate(self) -> None:
+        def fail(name: str, why: str) -> None:
+            raise ValueError(f"AirshipParams.{name} {why}, got {getattr(self, name)!r}")
+
+        for f in dataclasses.fields(self):
+            if not f.init or f.name in ("name", "provenance"):
+                continue
+            v = getattr(self, f.name)
+            if f.name == "fin_angles":
+                try:
+                    arr = np.asarray(v, dtype=float)
+                except (TypeError, ValueError):
+                    fail(f.name, "must be a sequence of numbers")
+                if arr.ndim != 1 or arr.size == 0 or not np.all(np.isfinite(arr)):
+                    fail(f.name, "must be a non-empty sequence of finite angles")
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
+                fail(f.name, "must be a real number")
+            if not math.isfinite(v):
+                fail(f.name, "must be finite")
+        positive = ["length", "diameter", "volume", "rho", "g", "mass", "J_x", "J_y", "J_z",
+                    "fin_area", "fin_lift_slope", "fin_stall_angle", "thrust_max",
+                    "tail_thrust_max", "fin_max_deflection", "n_strips"]
+        for name in positive:
+            if getattr(self, name) <= 0:
+                fail(name, "must be > 0")
+        for name in ["L_pdot", "C_D0", "eta_Cdc", "eta_k", "fin_efficiency",
+                     "fin_control_slope", "fin_radius"]:
+            if getattr(self, name) < 0:
+                fail(name, "must be >= 0")
+        if self.length <= self.diameter:
+            fail("length", "must exceed the diameter (a prolate hull)")
+        if int(self.n_strips) != self.n_strips:
+            fail("n_strips", "must be an integer")
+        if not self.vectoring_min < self.vectoring_max:
+            fail("vectoring_max", "must exceed vectoring_min")
+        if self.fin_max_deflection >= math.pi / 2:
+            fail("fin_max_deflection", "must be below 90 deg")
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def as800(cls) -> AirshipParams:
+        """The default AS800 parameter set (``airship_gym/data/as800.yaml``)."""
+        text = resources.files("airship_gym").joinpath("data/as800.yaml").read_text()
+        return cls._from_mapping(yaml.safe_load(text), source="as800.yaml")
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> AirshipParams:
+        """Load a parameter file in the layout of ``airship_gym/data/as800.yaml``.
+
+        Each entry is ``key: {value: ..., unit: ..., tag: ..., note: ...}`` inside its group
+        (or a bare number); ``mass: neutral`` means ``rho * volume``. Missing entries raise
+        ``ValueError``; so do unknown ones.
+        """
+        path = Path(path)
+        with path.open() as fh:
+            data = yaml.safe_load(fh)
+        return cls._from_mapping(data, source=str(path.name))
+
+    @classmethod
+    def _from_mapping(cls, data: Any, source: str) -> AirshipParams:
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{source}: expected a mapping of parameter groups")
+        init_names = {f.name for f in dataclasses.fields(cls) if f.init} - {"provenance"}
+        kwargs: dict[str, Any] = {"name": str(data.get("name", source))}
+        provenance: dict[str, tuple] = {}
+        for group, entries in data.items():
+            if group == "name":
+                continue
+            if not isinstance(entries, Mapping):
+                raise ValueError(f"{source}: group {group!r} must be a mapping")
+            prefix = _GROUP_PREFIX.get(group, "")
+            for key, entry in entries.items():
+                name = prefix + key
+                if name not in init_names:
+                    raise ValueError(f"{source}: unknown parameter {group}.{key}")
+                if isinstance(entry, Mapping):
+                    if "value" not in entry:
+                        raise ValueError(f"{source}: {group}.{key} has no 'value'")
+                    value = entry["value"]
+                    provenance[name] = (entry.get("unit", ""), entry.get("tag", ""),
+                                        entry.get("note", ""))
+                else:
+                    value = entry
+                if value is None:
+                    raise ValueError(f"{source}: {group}.{key} is empty")
+                if name in _DEGREE_FIELDS:
+                    try:
+                        value = (tuple(math.radians(float(a)) for a in value)
+                                 if isinstance(value, (list, tuple)) else
+                                 math.radians(float(value)))
+                    except (TypeError, ValueError):
+                        raise ValueError(f"{source}: {group}.{key} must be numeric (deg)") from None
+                elif isinstance(value, list):
+                    value = tuple(value)
+                kwargs[name] = value
+        if kwargs.get("mass") == "neutral" and "rho" in kwargs and "volume" in kwargs:
+            kwargs["mass"] = float(kwargs["rho"]) * float(kwargs["volume"])
+        missing = init_names - set(kwargs)
+        if missing:
+            raise ValueError(f"{source}: missing parameters {sorted(missing)}")
+        return cls(provenance=provenance, **kwargs)
+
+    # ------------------------------------------------------------------ variants
+    def replace(self, **changes: Any) -> AirshipParams:
+        """A copy with some input fields changed (derived quantities recomputed)."""
+        return dataclasses.replace(self, **changes)
+
+    def with_heaviness(self, heaviness: float) -> AirshipParams:
+        """A copy with ``mass = (1 + heaviness) * m_B`` (0 = neutral buoyancy)."""
+        return self.replace(mass=(1.0 + heaviness) * self.rho * self.volume)
+
+    @property
+    def heaviness(self) -> float:
+        """``(m - m_B) / m_B``: positive for a heavy airship."""
+        return (self.m - self.m_B) / self.m_B
+
+    def table(self) -> list[tuple[str, Any, str, str, str]]:
+        """Rows ``(field, value, unit, tag, note)`` of every input value (angles in deg)."""
+        rows = []
+        for f in dataclasses.fields(self):
+            if not f.init or f.name in ("name", "provenance"):
+                continue
+            v = getattr(self, f.name)
+            unit, tag, note = self.provenance.get(f.name, ("", "", ""))
+            if f.name in _DEGREE_FIELDS:
+                v = (tuple(round(math.degrees(a), 6) for a in v) if isinstance(v, tuple)
+                     else round(math.degrees(v), 6))
+            rows.append((f.name, v, unit, tag, note))
+        return rows
