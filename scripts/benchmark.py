@@ -1,0 +1,81 @@
+"""Benchmark the airship dynamics against Gymnasium's Pendulum-v1, measured in the same run.
+
+Prints a markdown table of medians (rates per second) and ratios to the baseline.
+
+Usage::
+
+    python scripts/benchmark.py            # full run
+    python scripts/benchmark.py --quick    # fewer repeats
+    python scripts/benchmark.py --json results/benchmark.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+
+import numba
+import numpy as np
+
+from airship_gym import benchmarks as B
+
+
+def _fmt(rate: float) -> str:
+    return f"{rate:,.0f}"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="3 repeats instead of 7")
+    ap.add_argument("--json", help="also write the figures to this JSON file")
+    args = ap.parse_args(argv)
+    rep = 3 if args.quick else 7
+
+    rows = []
+    pend = B.bench_pendulum(repeats=rep)
+    rows.append(("baseline", "Pendulum-v1 `gym.make` step", pend, None))
+    d1 = B.bench_derivatives(None, repeats=rep)
+    rows.append(("model", "derivative, 1 airship (`AirshipModel.derivatives`)", d1, d1 / pend))
+    for n in (64, 1024, 8192):
+        r = B.bench_derivatives(n, repeats=rep)
+        rows.append(("model", f"derivative, batch N={n} (evaluations/s)", r, r / pend))
+    s1 = B.bench_simulator_step(repeats=rep)
+    rows.append(("simulator", "`Simulator.step` 0.1 s (2 RK4 substeps), 1 airship", s1,
+                 s1 / pend))
+    for n in (64, 1024, 8192):
+        r = B.bench_batched_step(n, repeats=rep)
+        rows.append(("simulator", f"batched 0.1 s step, N={n} (airship-steps/s)", r, r / pend))
+
+    try:  # environment benchmarks, where the environment package provides them
+        from airship_gym.envs import benchmarks as EB
+    except ImportError:
+        EB = None
+    if EB is not None and hasattr(EB, "benchmark_rows"):
+        for row in EB.benchmark_rows(pend, repeats=rep):
+            rows.append(row)
+
+    print(f"airship_gym benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
+          f"numba {numba.__version__}, {os.cpu_count()} CPUs, "
+          f"{numba.config.NUMBA_NUM_THREADS} numba threads; median of {rep} runs\n")
+    print("| group | what | rate (/s) | vs Pendulum-v1 |")
+    print("|---|---|---:|---:|")
+    for group, what, rate, ratio in rows:
+        ratio_s = "1.00x (baseline)" if ratio is None else f"{ratio:.2f}x"
+        print(f"| {group} | {what} | {_fmt(rate)} | {ratio_s} |")
+    if args.json:
+        payload = [{"group": g, "what": w, "rate": r, "ratio_to_pendulum": q}
+                   for g, w, r, q in rows]
+        d = os.path.dirname(os.path.abspath(args.json))
+        os.makedirs(d, exist_ok=True)
+        with tempfile.NamedTemporaryFile("w", dir=d, delete=False, suffix=".tmp") as fh:
+            json.dump(payload, fh, indent=2)
+        os.replace(fh.name, args.json)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
