@@ -5,6 +5,7 @@ Dynamics" (JGCD 25(6), 2002), Eq. 23, for the AURORA project's AS800, with a con
 NED, vectored thrust, a tail motor and X fins.
 """
 
+from . import envs  # noqa: F401  (registers the Gymnasium ids)
 from .dynamics import ACTION_NAMES, STATE_NAMES, AirshipModel
 from .params import AirshipParams, lamb_factors
 from .simulator import Simulator

@@ -1,0 +1,103 @@
+"""Mapping between the normalized action in [-1, 1] and the physical actuator commands.
+
+The environments' action space is ``Box(-1, 1, (7,))``; entry ``i`` maps affinely onto the
+physical range ``[low_i, high_i]`` of the model (:attr:`AirshipModel.action_low`,
+:attr:`AirshipModel.action_high`)::
+
+    u_i = low_i + (clip(a_i, -1, 1) + 1) / 2 * (high_i - low_i)
+
+For the AS800 defaults:
+
+===  ====================  =================  ====================
+idx  actuator              -1 .. +1           unit
+===  ====================  =================  ====================
+0    starboard thrust      0 .. 25            N
+1    port thrust           0 .. 25            N
+2    vectoring angle       -pi/2 .. +pi/2     rad (0 fwd, +pi/2 up)
+3    elevator              -25 .. +25 deg     rad
+4    rudder                -25 .. +25 deg     rad
+5    aileron               -25 .. +25 deg     rad
+6    tail motor thrust     -5 .. +5           N (+ to starboard)
+===  ====================  =================  ====================
+
+so ``a = 0`` is half thrust on both engines, thrust forward, fins neutral, tail motor off; the
+engines are off at ``a_0 = a_1 = -1``. Values outside [-1, 1] are clipped; NaN or inf raise
+``ValueError``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..dynamics.layout import N_ACTIONS, action_bounds
+from ..params import AirshipParams
+from ..validation import as_finite_array
+
+__all__ = ["action_to_physical", "default_action_bounds", "physical_to_action"]
+
+_DEFAULT_BOUNDS: tuple[np.ndarray, np.ndarray] | None = None
+
+
+def default_action_bounds() -> tuple[np.ndarray, np.ndarray]:
+    """Physical ``(low, high)`` action bounds of the default AS800 (read-only arrays)."""
+    global _DEFAULT_BOUNDS
+    if _DEFAULT_BOUNDS is None:
+        low, high = action_bounds(AirshipParams.as800())
+        low.setflags(write=False)
+        high.setflags(write=False)
+        _DEFAULT_BOUNDS = (low, high)
+    return _DEFAULT_BOUNDS
+
+
+def _bounds(low, high):
+    if low is None and high is None:
+        return default_action_bounds()
+    if low is None or high is None:
+        raise ValueError("give both low and high, or neither")
+    lo = as_finite_array(low, "low", N_ACTIONS, allow_batch=False)
+    hi = as_finite_array(high, "high", N_ACTIONS, allow_batch=False)
+    if np.any(hi <= lo):
+        raise ValueError("high must exceed low in every entry")
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def to_physical_into(a, low, high, a_clipped, u):
+    """Kernel: clip ``a`` to [-1, 1] into ``a_clipped`` and map it to ``u`` (physical)."""
+    for i in range(a_clipped.shape[0]):
+        ai = a[i]
+        ai = -1.0 if ai < -1.0 else (1.0 if ai > 1.0 else ai)
+        a_clipped[i] = ai
+        u[i] = low[i] + (ai + 1.0) * 0.5 * (high[i] - low[i])
+
+
+def action_to_physical(action, low=None, high=None) -> np.ndarray:
+    """Physical actuator commands (float64) from a normalized action.
+
+    Parameters
+    ----------
+    action : array_like (7,) or (N, 7)
+        Normalized action; clipped to [-1, 1].
+    low, high : array_like (7,), optional
+        Physical bounds (e.g. ``model.action_low, model.action_high``); the AS800's if omitted.
+
+    Raises
+    ------
+    ValueError
+        For a wrong shape or NaN/inf entries.
+    """
+    lo, hi = _bounds(low, high)
+    a = np.clip(as_finite_array(action, "action", N_ACTIONS), -1.0, 1.0)
+    return lo + (a + 1.0) * 0.5 * (hi - lo)
+
+
+def physical_to_action(u, low=None, high=None) -> np.ndarray:
+    """The inverse of :func:`action_to_physical`: ``2 (u - low) / (high - low) - 1``.
+
+    Commands outside the physical range map outside [-1, 1] and are clipped (the actuators
+    saturate there anyway). Raises ``ValueError`` for a wrong shape or NaN/inf.
+    """
+    lo, hi = _bounds(low, high)
+    u = as_finite_array(u, "u", N_ACTIONS)
+    return np.clip(2.0 * (u - lo) / (hi - lo) - 1.0, -1.0, 1.0)

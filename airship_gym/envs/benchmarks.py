@@ -1,0 +1,118 @@
+"""Speed benchmarks of the station-keeping environments (numbers, not pass/fail tests).
+
+Each function returns its figures; ``scripts/benchmark.py`` prints them. Timings exclude the
+first calls (numba loads or compiles its kernels then).
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium as gym
+import numpy as np
+
+from . import ENV_ID
+
+__all__ = ["bench_env_step", "bench_env_vs_pendulum", "bench_gym_step", "bench_ppo_env_share",
+           "bench_vector_env"]
+
+
+def bench_gym_step(env_id: str, n_steps: int = 50_000, seed: int = 0, **kwargs) -> float:
+    """Steps per second of ``gym.make(env_id, **kwargs).step`` (with Gymnasium's default
+    wrappers: TimeLimit, OrderEnforcing, PassiveEnvChecker) under random actions, resets
+    included."""
+    env = gym.make(env_id, **kwargs)
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(1024)]
+    for a in actions[:100]:  # warm-up
+        _, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            env.reset()
+    t0 = time.perf_counter()
+    for i in range(n_steps):
+        _, _, term, trunc, _ = env.step(actions[i & 1023])
+        if term or trunc:
+            env.reset()
+    rate = n_steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def bench_env_step(n_steps: int = 50_000, **env_kwargs) -> float:
+    """Steps per second of ``gym.make("airship_gym/StationKeeping-v0")``."""
+    return bench_gym_step(ENV_ID, n_steps, **env_kwargs)
+
+
+def bench_env_vs_pendulum(n_steps: int = 50_000, repeats: int = 3) -> dict[str, float]:
+    """The airship env's step rate against ``Pendulum-v1`` in the same run (best of
+    ``repeats`` each, interleaved). Returns ``airship``, ``pendulum`` (steps/s) and
+    ``ratio``."""
+    air, pen = [], []
+    for _ in range(repeats):
+        pen.append(bench_gym_step("Pendulum-v1", n_steps))
+        air.append(bench_env_step(n_steps))
+    a, p = max(air), max(pen)
+    return {"airship": a, "pendulum": p, "ratio": a / p}
+
+
+def bench_vector_env(num_envs: int = 1024, n_steps: int = 300, seed: int = 0,
+                     **env_kwargs) -> float:
+    """Airship-steps per second of :class:`~airship_gym.vector.StationKeepingVectorEnv`
+    (``gym.make_vec`` with the vector entry point, next-step autoreset, random actions)."""
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        **env_kwargs)
+    envs.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    actions = [rng.uniform(-1, 1, (num_envs, 7)).astype(np.float32) for _ in range(16)]
+    for a in actions[:5]:
+        envs.step(a)
+    t0 = time.perf_counter()
+    for i in range(n_steps):
+        envs.step(actions[i & 15])
+    rate = num_envs * n_steps / (time.perf_counter() - t0)
+    envs.close()
+    return rate
+
+
+def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int = 0
+                        ) -> dict[str, float]:
+    """Share of SB3 PPO's wall time spent in the environment.
+
+    Trains PPO (``MlpPolicy``, ``n_steps=256`` per env, defaults otherwise, CPU) for
+    ``timesteps`` on :func:`~airship_gym.vector.make_sb3_vec_env` under ``VecMonitor`` and
+    ``VecNormalize``, timing the adapter's ``reset`` and ``step_wait``. Returns ``total_s``,
+    ``env_s``, ``share`` (env_s / total_s) and ``fps`` (timesteps per second).
+    """
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from ..vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs, seed=seed)
+    spent = [0.0]
+    step_wait, reset = venv.step_wait, venv.reset
+
+    def timed_step_wait():
+        t = time.perf_counter()
+        out = step_wait()
+        spent[0] += time.perf_counter() - t
+        return out
+
+    def timed_reset():
+        t = time.perf_counter()
+        out = reset()
+        spent[0] += time.perf_counter() - t
+        return out
+
+    venv.step_wait, venv.reset = timed_step_wait, timed_reset
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    model = PPO("MlpPolicy", VecNormalize(VecMonitor(venv)), n_steps=256, seed=seed,
+                device="cpu", verbose=0)
+    spent[0] = 0.0
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps)
+    total = time.perf_counter() - t0
+    return {"total_s": total, "env_s": spent[0], "share": spent[0] / total,
+            "fps": timesteps / total}

@@ -1,0 +1,374 @@
+"""The station-keeping task for the AS800 airship as a Gymnasium environment."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from ..dynamics import AirshipModel
+from ..dynamics.layout import ACTION_NAMES, N_ACTIONS
+from ..params import AirshipParams
+from ..simulator import substeps_for
+from . import kernels as K
+from .observation import DEFAULT_SCALES, OBS_DIM, OBS_NAMES, observation_bounds
+from .rewards import REWARD_TERMS, RewardWeights
+from .sampling import Episode, EpisodeConfig, episode_model, sample_episode
+
+__all__ = ["StationKeepingEnv", "INFO_KEYS"]
+
+_REWARD_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
+#: Keys of the ``info`` of :meth:`StationKeepingEnv.step` (``reset`` gives the first four).
+INFO_KEYS = ("wind_ned", "distance", "is_success", "diverged", *_REWARD_KEYS)
+_F32, _F64 = np.dtype(np.float32), np.dtype(np.float64)
+
+
+def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
+                    max_distance: float, max_angle: float, dt: float,
+                    scales: np.ndarray) -> np.ndarray:
+    """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`)."""
+    C = np.zeros(K.C_SIZE)
+    C[K.C_LOW:K.C_LOW + 7] = model.action_low
+    C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
+    C[K.C_REWARD:K.C_REWARD + 7] = weights.vector(radius)
+    C[K.C_MAXDIST] = max_distance
+    C[K.C_MAXANGLE] = max_angle
+    C[K.C_DT] = dt
+    C[K.C_NSUB] = substeps_for(dt)
+    C[K.C_FORM] = model._form
+    C[K.C_AERO] = model.aero
+    C[K.C_SCALES:K.C_SCALES + OBS_DIM] = scales
+    C.setflags(write=False)
+    return C
+
+
+def _positive(name: str, value, strict: bool = True) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (strict and v == 0):
+        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} 0, "
+                         f"got {value!r}")
+    return v
+
+
+class StationKeepingEnv(gym.Env):
+    r"""Keep the AS800 robotic airship at a station point in a constant wind.
+
+    ## Description
+
+    The AS800 (AURORA project, 9 m long, 24 m^3) is modelled by the 12-state nonlinear model
+    of Azinheira, de Paiva & Bueno, "Influence of Wind Speed on Airship Dynamics" (JGCD 25(6),
+    2002), Eq. 23, with a component build-up aerodynamics, two vectored engines on the gondola,
+    a lateral tail motor and an X tail (see ``docs/model.md``). A constant wind, drawn per
+    episode, blows over the station; the airship must keep its centre of volume (CV) inside a
+    sphere of radius ``radius`` about the station, as close to its centre as it can, while
+    staying level and calm and spending little thrust. Control runs at ``1 / dt`` Hz (10 Hz)
+    with each command held for ``dt`` seconds (RK4 with substeps of at most 0.05 s).
+
+    ## Action Space
+
+    ``Box(-1, 1, (7,), float32)``, mapped affinely onto the physical range of each actuator
+    (:func:`airship_gym.envs.actions.action_to_physical`). Values outside [-1, 1] are clipped;
+    NaN or inf raise ``ValueError``.
+
+    | Num | Action                                   | Min (-1) | Max (+1) | Unit |
+    |-----|------------------------------------------|----------|----------|------|
+    | 0   | starboard engine thrust                  | 0        | 25       | N    |
+    | 1   | port engine thrust                       | 0        | 25       | N    |
+    | 2   | common vectoring angle (0 fwd, +90 up)   | -90      | 90       | deg  |
+    | 3   | elevator                                 | -25      | 25       | deg  |
+    | 4   | rudder                                   | -25      | 25       | deg  |
+    | 5   | aileron                                  | -25      | 25       | deg  |
+    | 6   | tail motor lateral thrust (+ starboard)  | -5       | 5        | N    |
+
+    (Angles are commanded in rad; the table shows degrees.)
+
+    ## Observation Space
+
+    ``Box(-high, high, (21,), float32)``, only what the airship's own sensors give (GNSS/INS,
+    attitude, gyros, air data) and its previous command; the wind is not observed, it enters
+    through the airspeed ``V_a = V - S V_w``. Position and velocity are in the heading frame
+    (NED turned by the heading ``psi`` about the vertical: forward, right, down), and ``psi``
+    itself is not observed, so the task is symmetric in yaw. Each entry is divided by its scale
+    and clipped to its bound (:func:`airship_gym.envs.observation.observe`).
+
+    | Num   | Observation                                         | Scale     | Bound | Unit  |
+    |-------|-----------------------------------------------------|-----------|-------|-------|
+    | 0-2   | CV position minus station: forward, right, down     | 10        | 10    | m     |
+    | 3-5   | inertial velocity of the CV: forward, right, down   | 5         | 10    | m/s   |
+    | 6     | sin(roll)                                           | 1         | 1     | -     |
+    | 7     | sin(pitch)                                          | 1         | 1     | -     |
+    | 8-10  | body rates p, q, r                                  | 0.5       | 10    | rad/s |
+    | 11-13 | airspeed in body axes u_a, v_a, w_a                 | 5         | 10    | m/s   |
+    | 14-20 | previous normalized action (as applied, clipped)    | 1         | 1     | -     |
+
+    ## Rewards
+
+    The sum of six terms, each returned in ``info`` as ``reward_<term>``
+    (:mod:`airship_gym.envs.rewards`), with ``d`` the distance of the CV to the station and
+    ``R = radius``::
+
+        position    =  w_position / (1 + (d / R)^2)
+        attitude    = -w_attitude (phi^2 + theta^2)
+        rates       = -w_rates (p^2 + q^2 + r^2)
+        energy      = -w_energy (f_s^2 + f_p^2 + f_t^2) / 3     (thrust fractions of max)
+        action_rate = -w_action_rate |a - a_prev|^2 / 28
+        termination = -w_termination on the terminating step
+
+    Defaults ``w = (1.0, 0.5, 1.0, 0.05, 0.05, 20.0)``. The position term prefers the centre
+    (1 there, 0.5 on the radius, still decreasing outside), so there is nothing to gain by
+    riding the edge of the radius; a perfect hover at the station in still air scores 1 per
+    step, the maximum.
+
+    ## Starting State
+
+    Drawn by :func:`airship_gym.envs.sampling.sample_episode` from ``np_random``: wind speed
+    U(0, ``wind_max``) m/s towards a uniform direction, vertical wind
+    U(-``wind_vertical_max``, ``wind_vertical_max``); the CV at a uniform point of a disc of
+    radius ``offset_horizontal`` about the station, vertical offset
+    U(-``offset_vertical``, ``offset_vertical``); level, uniform heading, zero rates; at rest or
+    (with probability ``drift_probability``) drifting with the wind. With ``randomize=True``
+    the heaviness and ``a_z`` are drawn per episode too. ``reset(options=...)`` accepts
+    ``"wind_ned"`` (3,) and ``"initial_state"`` (12,) to replace the drawn values.
+
+    ## Episode End
+
+    Termination: the CV leaves the sphere of ``max_distance`` (50 m) about the station; roll or
+    pitch beyond ``max_angle_deg`` (60 deg); or the integration produces a non-finite state
+    (the state keeps its last finite value and ``info["diverged"]`` is True).
+    Truncation: only by the ``TimeLimit`` wrapper, ``max_episode_steps = 1200`` (120 s at the
+    default ``dt``); pass ``max_episode_steps`` to ``gym.make`` for another length, or use
+    :func:`airship_gym.envs.make_station_keeping` with ``episode_seconds``.
+
+    ## Information
+
+    ``wind_ned`` (3,) m/s, ``distance`` (m, CV to station), ``is_success`` (distance <=
+    radius), ``diverged`` (bool) and, after a step, ``reward_position``, ``reward_attitude``,
+    ``reward_rates``, ``reward_energy``, ``reward_action_rate``, ``reward_termination`` (they
+    sum to the reward).
+
+    ## Arguments
+
+    ```python
+    import gymnasium as gym
+    import airship_gym  # registers the id
+    env = gym.make("airship_gym/StationKeeping-v0", wind_max=3.0, render_mode="rgb_array")
+    ```
+
+    | Parameter           | Default       | Description                                    |
+    |---------------------|---------------|------------------------------------------------|
+    | `formulation`       | `"kirchhoff"` | torque equation, or `"paper"` (Eq. 21 printed) |
+    | `params`            | AS800         | `AirshipParams`                                |
+    | `wind_max`          | 5.0           | largest horizontal wind, m/s (see below)       |
+    | `wind_vertical_max` | 0.5           | largest vertical wind, m/s                     |
+    | `dt`                | 0.1           | control period, s                              |
+    | `radius`            | 5.0           | station radius (success, reward scale), m      |
+    | `max_distance`      | 50.0          | termination distance, m                        |
+    | `max_angle_deg`     | 60.0          | termination roll/pitch, deg                    |
+    | `reward_weights`    | see Rewards   | dict of weights or `RewardWeights`             |
+    | `offset_horizontal` | 10.0          | largest initial horizontal offset, m           |
+    | `offset_vertical`   | 3.0           | largest initial vertical offset, m             |
+    | `drift_probability` | 0.5           | chance to start drifting with the wind         |
+    | `randomize`         | False         | draw heaviness and a_z per episode             |
+    | `heaviness_range`   | (-0.05, 0.05) | heaviness (m - m_B) / m_B when randomized      |
+    | `a_z_range`         | (0.4, 0.8)    | CG below the CV, m, when randomized            |
+    | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
+
+    ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
+    (:func:`airship_gym.envs.sampling.holdable_wind_bound`, 14.8 m/s for the AS800), else
+    ``ValueError``: beyond the holdable envelope no policy can keep the station.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
+
+    def __init__(self, formulation: str = "kirchhoff", params: AirshipParams | None = None,
+                 wind_max: float = 5.0, wind_vertical_max: float = 0.5, dt: float = 0.1,
+                 radius: float = 5.0, max_distance: float = 50.0, max_angle_deg: float = 60.0,
+                 reward_weights=None, offset_horizontal: float = 10.0,
+                 offset_vertical: float = 3.0, drift_probability: float = 0.5,
+                 randomize: bool = False, heaviness_range=(-0.05, 0.05),
+                 a_z_range=(0.4, 0.8), render_mode: str | None = None) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of "
+                             f"{self.metadata['render_modes']}, got {render_mode!r}")
+        self.model = AirshipModel(params, formulation)
+        self.dt = _positive("dt", dt)
+        self.radius = _positive("radius", radius)
+        self.max_distance = _positive("max_distance", max_distance)
+        if self.max_distance <= self.radius:
+            raise ValueError(f"max_distance ({max_distance}) must exceed radius ({radius})")
+        max_angle_deg = _positive("max_angle_deg", max_angle_deg)
+        if max_angle_deg >= 90.0:
+            raise ValueError(f"max_angle_deg must be below 90, got {max_angle_deg!r}")
+        self.max_angle = math.radians(max_angle_deg)
+        self.reward_weights = RewardWeights.coerce(reward_weights)
+        self.config = EpisodeConfig(
+            wind_max=wind_max, wind_vertical_max=wind_vertical_max,
+            offset_horizontal=offset_horizontal, offset_vertical=offset_vertical,
+            drift_probability=drift_probability, randomize=bool(randomize),
+            heaviness_range=tuple(heaviness_range), a_z_range=tuple(a_z_range))
+        self.config.check_envelope(self.model.params)
+        self.render_mode = render_mode
+        self.metadata = {**self.metadata, "render_fps": max(1, round(1.0 / self.dt))}
+
+        self.station = np.zeros(3)
+        self.station.setflags(write=False)
+        self.obs_scales = DEFAULT_SCALES
+        self.obs_names = OBS_NAMES
+        self.action_names = ACTION_NAMES
+        low, high = observation_bounds()
+        self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (N_ACTIONS,), dtype=np.float32)
+
+        self._C = build_constants(self.model, self.reward_weights, self.radius,
+                                  self.max_distance, self.max_angle, self.dt, self.obs_scales)
+        self._E = np.zeros(K.E_SIZE)
+        self._work = np.zeros(K.WORK_SHAPE)
+        self._obs = np.zeros(OBS_DIM, dtype=np.float32)
+        self._P = self.model.P
+        self.episode_model = self.model
+        self.episode: Episode | None = None
+        self._wind_info = np.zeros(3)
+        self._renderer = None
+        self._trail: deque | None = None
+        self._time = 0.0
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def state(self) -> np.ndarray:
+        """Current state (copy), ``[N, E, D, phi, theta, psi, u, v, w, p, q, r]``."""
+        return self._E[K.E_X:K.E_X + 12].copy()
+
+    @property
+    def wind_ned(self) -> np.ndarray:
+        """This episode's wind, NED, m/s (copy)."""
+        return self._E[K.E_WIND:K.E_WIND + 3].copy()
+
+    @property
+    def prev_action(self) -> np.ndarray:
+        """The last applied normalized action, clipped (zeros after reset)."""
+        return self._E[K.E_PREV:K.E_PREV + 7].copy()
+
+    @property
+    def params(self) -> AirshipParams:
+        """This episode's parameters (randomized when ``randomize`` is set)."""
+        return self.episode_model.params
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode: draw wind and initial state (see the class docstring).
+
+        ``options``: ``"wind_ned"`` (3,) m/s and/or ``"initial_state"`` (12,) replace the drawn
+        values. Returns ``(observation, info)``.
+        """
+        super().reset(seed=seed)
+        ep = sample_episode(self.np_random, self.config, self.station, options)
+        self._start(ep)
+        info = {"wind_ned": self._wind_info.copy(), "distance": float(self._E[K.E_DIST]),
+                "is_success": bool(self._E[K.E_DIST] <= self.radius), "diverged": False}
+        if self.render_mode == "human":
+            self.render()
+        return self._obs.copy(), info
+
+    def _start(self, ep: Episode) -> None:
+        self.episode = ep
+        self.episode_model = episode_model(self.model, ep)
+        self._P = self.episode_model.P
+        E = self._E
+        E[:] = 0.0
+        E[K.E_X:K.E_X + 12] = ep.initial_state
+        E[K.E_WIND:K.E_WIND + 3] = ep.wind_ned
+        E[K.E_STATION:K.E_STATION + 3] = self.station
+        K.observe_row(E, self._C, self._obs)
+        self._wind_info = ep.wind_ned.copy()
+        self._time = 0.0
+        if self.render_mode is not None:
+            self._trail = deque([tuple(ep.initial_state[:3])], maxlen=200)
+
+    def step(self, action):
+        """Apply ``action`` (normalized, (7,)) for ``dt`` seconds.
+
+        Returns ``(observation, reward, terminated, truncated, info)``; ``truncated`` is always
+        False here (the time limit is the ``TimeLimit`` wrapper's). Raises ``ValueError`` for
+        a wrong shape or NaN/inf entries.
+        """
+        a = action
+        if type(a) is not np.ndarray or a.shape != (N_ACTIONS,) or (a.dtype is not _F32
+                                                                   and a.dtype is not _F64):
+            a = self._coerce_action(action)
+        code = K.env_step(a, self._E, self._C, self._P, self._work, self._obs)
+        if code < 0:
+            raise ValueError(f"action contains NaN or inf: {action!r}")
+        reward, d, t0, t1, t2, t3, t4, t5 = self._E[K.E_REWARD:].tolist()
+        info = {"wind_ned": self._wind_info.copy(), "distance": d, "is_success": d <= self.radius,
+                "diverged": code == 3, "reward_position": t0, "reward_attitude": t1,
+                "reward_rates": t2, "reward_energy": t3, "reward_action_rate": t4,
+                "reward_termination": t5}
+        if self.render_mode is not None:
+            self._time += self.dt
+            self._trail.append(tuple(self._E[:3].tolist()))
+            if self.render_mode == "human":
+                self.render()
+        return self._obs.copy(), reward, code > 0, False, info
+
+    @staticmethod
+    def _coerce_action(action) -> np.ndarray:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be numeric, got {action!r}") from None
+        if a.shape != (N_ACTIONS,):
+            raise ValueError(f"action must have shape ({N_ACTIONS},), got {a.shape}")
+        return np.ascontiguousarray(a)
+
+    # ------------------------------------------------------------------ rendering
+    def render_snapshot(self):
+        """What the renderer draws (see :class:`airship_gym.rendering.Snapshot`)."""
+        from ..rendering import Snapshot
+        from .actions import action_to_physical
+
+        E = self._E
+        u = action_to_physical(E[K.E_PREV:K.E_PREV + 7], self.model.action_low,
+                               self.model.action_high)
+        return Snapshot(state=E[:12].copy(), station=np.array(self.station),
+                        wind_ned=E[K.E_WIND:K.E_WIND + 3].copy(), action_physical=u,
+                        radius=self.radius, params=self.episode_model.params,
+                        trail=np.array(self._trail) if self._trail else np.empty((0, 3)),
+                        time=self._time, distance=float(E[K.E_DIST]))
+
+    def render(self):
+        """Draw the scene: an (H, W, 3) uint8 frame for ``"rgb_array"``, a window for
+        ``"human"`` (returns None); None with a warning when no render mode is set."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode="
+                            "'rgb_array' or 'human' to the constructor or gym.make")
+            return None
+        if self.episode is None:
+            raise gym.error.ResetNeeded("call reset() before render()")
+        if self._renderer is None:
+            from ..rendering import StationKeepingRenderer
+
+            self._renderer = StationKeepingRenderer(render_mode=self.render_mode,
+                                                    fps=self.metadata["render_fps"])
+        return self._renderer.render(self.render_snapshot())
+
+    def close(self) -> None:
+        """Release the renderer (safe to call twice)."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state

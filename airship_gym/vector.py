@@ -1,0 +1,461 @@
+"""Batched station keeping: N airships stepped in one compiled call.
+
+:class:`StationKeepingVectorEnv` is a native :class:`gymnasium.vector.VectorEnv` and the
+``vector_entry_point`` of ``airship_gym/StationKeeping-v0``::
+
+    envs = gym.make_vec("airship_gym/StationKeeping-v0", num_envs=1024,
+                        vectorization_mode="vector_entry_point")
+
+Each step is one parallel numba call (:func:`airship_gym.envs.kernels.vec_step`) running, for
+every airship, the same compiled step as :class:`~airship_gym.envs.StationKeepingEnv`: action
+mapping, RK4, termination, reward terms and observation. Episodes are drawn by the same
+:func:`~airship_gym.envs.sampling.sample_episode` with one random generator per sub-environment,
+seeded ``seed + i`` by ``reset(seed=seed)`` as Gymnasium's vector environments do, so sub-env
+``i`` reproduces a single env seeded ``seed + i`` exactly (observations, rewards, flags and
+infos, through autoresets too).
+
+Domain randomisation: the vector environment holds one parameter vector per airship, an
+``(N, SIZE)`` array; with ``randomize=True`` a sub-environment's row is rebuilt from its drawn
+heaviness and ``a_z`` whenever it resets (about 0.2 ms per reset).
+
+For Stable-Baselines3, :class:`StationKeepingSB3VecEnv` (see :func:`make_sb3_vec_env`) adapts
+the same engine to SB3's ``VecEnv`` API.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .envs import kernels as K
+from .envs.observation import OBS_DIM
+from .envs.rewards import REWARD_TERMS
+from .envs.sampling import episode_model, sample_episode
+from .envs.station_keeping import StationKeepingEnv
+
+# StationKeepingSB3VecEnv is provided lazily by __getattr__ below.
+__all__ = ["StationKeepingSB3VecEnv", "StationKeepingVectorEnv", "make_sb3_vec_env"]  # noqa: F822
+
+_REWARD_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
+_RESET_KEYS = ("wind_ned", "distance", "is_success", "diverged")
+#: Attributes that differ between sub-environments (see :meth:`sub_env_values`).
+PER_ENV_ATTRS = ("state", "wind_ned", "prev_action", "params", "episode", "np_random",
+                 "np_random_seed", "elapsed_steps")
+
+
+class StationKeepingVectorEnv(VectorEnv):
+    """N station-keeping airships in one compiled step (Gymnasium ``VectorEnv``).
+
+    Parameters
+    ----------
+    num_envs : int
+        Number of airships N.
+    max_episode_steps : int or None
+        Truncation after this many steps (1200 = 120 s at dt = 0.1 s); None for none.
+        ``gym.make_vec`` passes the registered value.
+    autoreset_mode : gymnasium.vector.AutoresetMode or str
+        ``"NextStep"`` (default, Gymnasium's), ``"SameStep"`` (``final_obs`` and
+        ``final_info`` in the info) or ``"Disabled"`` (reset with
+        ``options={"reset_mask": mask}``).
+    render_mode : {None, "rgb_array"}
+        ``render()`` returns a tuple of frames of the first ``render_envs`` sub-environments.
+    render_envs : int
+        How many sub-environments ``render()`` draws (1 by default: each frame costs
+        milliseconds).
+    parallel : bool or None
+        Step the airships on all of numba's threads (True) or on the calling thread (False);
+        None (default) chooses threads from N = 256 on. Results are identical either way.
+        On a machine whose cores are busy with other work, threads can be slower than one
+        (the step waits for the slowest thread): pass False there.
+    **env_kwargs
+        The keyword arguments of :class:`~airship_gym.envs.StationKeepingEnv` (formulation,
+        params, wind range, dt, radius, reward weights, randomisation, ...).
+
+    Notes
+    -----
+    ``step`` returns ``(obs (N, 21) float32, reward (N,) float64, terminated (N,) bool,
+    truncated (N,) bool, info)``, ``info`` holding per-key arrays with their ``_key`` masks
+    like Gymnasium's ``SyncVectorEnv``. Actions with NaN or inf raise ``ValueError`` before
+    any airship moves. Reset options: ``"wind_ned"`` (3,) or (N, 3), ``"initial_state"``
+    (12,) or (N, 12), ``"reset_mask"`` (N,) bool.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10,
+                "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1200,
+                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None, render_envs: int = 1,
+                 parallel: bool | None = None, **env_kwargs) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
+                or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if max_episode_steps is not None and (
+                isinstance(max_episode_steps, bool)
+                or not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1):
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got "
+                             f"{max_episode_steps!r}")
+        try:
+            self.autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be one of "
+                             f"{[m.value for m in AutoresetMode]}, got {autoreset_mode!r}"
+                             ) from None
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        #: A single environment holding the shared configuration (validated constructor
+        #: arguments, model, spaces, compiled-step constants); it is never stepped.
+        self.template = StationKeepingEnv(render_mode=render_mode, **env_kwargs)
+        t = self.template
+        n = self.num_envs = int(num_envs)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.render_mode = render_mode
+        self.render_envs = max(0, min(int(render_envs), n))
+        self.metadata = {**self.metadata, "render_fps": t.metadata["render_fps"],
+                         "autoreset_mode": self.autoreset_mode}
+        self.single_observation_space = t.observation_space
+        self.single_action_space = t.action_space
+        self.observation_space = batch_space(self.single_observation_space, n)
+        self.action_space = batch_space(self.single_action_space, n)
+        self.dt, self.radius, self.station = t.dt, t.radius, t.station
+
+        self._C = t._C
+        self._E = np.zeros((n, K.E_SIZE))
+        self._P = np.tile(t.model.P, (n, 1))
+        self._obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self._codes = np.zeros(n, dtype=np.int8)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._seeds: list[int | None] = [None] * n
+        self._episodes: list = [None] * n
+        self._models = [t.model] * n
+        self._trails = [deque(maxlen=200) for _ in range(self.render_envs)]
+        self._renderer = None
+        self._needs_reset = True
+        self.parallel = (n >= 256) if parallel is None else bool(parallel)
+        self._kernel = K.vec_step if self.parallel else K.vec_step_serial
+
+    # ------------------------------------------------------------------ per-env views
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:
+        """The random generators of the sub-environments."""
+        return tuple(self._rng(i) for i in range(self.num_envs))
+
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:
+        """The seeds of the sub-environments' generators (-1 where drawn at random)."""
+        return tuple(self._seeds)
+
+    def _rng(self, i: int) -> np.random.Generator:
+        if self._rngs[i] is None:
+            self._rngs[i], self._seeds[i] = seeding.np_random()
+        return self._rngs[i]
+
+    def sub_env_values(self, name: str, indices=None) -> list:
+        """Per-sub-environment values of ``name`` in :data:`PER_ENV_ATTRS`: ``state`` (12,),
+        ``wind_ned`` (3,), ``prev_action`` (7,), ``params``, ``episode``, ``np_random``,
+        ``np_random_seed``, ``elapsed_steps``."""
+        idx = range(self.num_envs) if indices is None else indices
+        E = self._E
+        get = {
+            "state": lambda i: E[i, K.E_X:K.E_X + 12].copy(),
+            "wind_ned": lambda i: E[i, K.E_WIND:K.E_WIND + 3].copy(),
+            "prev_action": lambda i: E[i, K.E_PREV:K.E_PREV + 7].copy(),
+            "params": lambda i: self._models[i].params,
+            "episode": lambda i: self._episodes[i],
+            "np_random": self._rng,
+            "np_random_seed": lambda i: self._seeds[i],
+            "elapsed_steps": lambda i: int(self._steps[i]),
+        }.get(name)
+        if get is None:
+            raise AttributeError(f"{name!r} is not a per-environment attribute; valid: "
+                                 f"{list(PER_ENV_ATTRS)}")
+        return [get(int(i)) for i in idx]
+
+    @property
+    def states(self) -> np.ndarray:
+        """All states (N, 12), a copy."""
+        return self._E[:, K.E_X:K.E_X + 12].copy()
+
+    @property
+    def winds_ned(self) -> np.ndarray:
+        """All winds (N, 3), NED, m/s, a copy."""
+        return self._E[:, K.E_WIND:K.E_WIND + 3].copy()
+
+    # ------------------------------------------------------------------ reset
+    def _option_row(self, options: dict, i: int) -> dict:
+        out = {}
+        for key, value in options.items():
+            if value is None:
+                continue
+            arr = np.asarray(value, dtype=np.float64)
+            out[key] = arr[i] if arr.ndim == 2 and arr.shape[0] == self.num_envs else value
+        return out
+
+    def _reset_one(self, i: int, seed: int | None, options: dict | None) -> None:
+        if seed is not None:
+            self._rngs[i], self._seeds[i] = seeding.np_random(seed)
+        t = self.template
+        ep = sample_episode(self._rng(i), t.config, t.station, options)
+        model = episode_model(t.model, ep)
+        self._episodes[i] = ep
+        self._models[i] = model
+        if model is not t.model:
+            self._P[i] = model.P
+        E = self._E[i]
+        E[:] = 0.0
+        E[K.E_X:K.E_X + 12] = ep.initial_state
+        E[K.E_WIND:K.E_WIND + 3] = ep.wind_ned
+        E[K.E_STATION:K.E_STATION + 3] = t.station
+        K.observe_row(E, self._C, self._obs[i])
+        self._steps[i] = 0
+        if i < self.render_envs:
+            self._trails[i].clear()
+            self._trails[i].append(tuple(ep.initial_state[:3]))
+
+    def _reset_values(self) -> dict[str, np.ndarray]:
+        d = self._E[:, K.E_DIST].copy()
+        return {"wind_ned": self._E[:, K.E_WIND:K.E_WIND + 3].copy(), "distance": d,
+                "is_success": d <= self.radius, "diverged": np.zeros(self.num_envs, bool)}
+
+    def reset(self, *, seed: int | list[int | None] | None = None,
+              options: dict[str, Any] | None = None):
+        """Reset all sub-environments (or those of ``options["reset_mask"]``).
+
+        ``seed``: None, an int (sub-env ``i`` gets ``seed + i``) or a list of N ints/None.
+        Returns ``(obs (N, 21), info)``.
+        """
+        n = self.num_envs
+        if seed is None:
+            seeds = [None] * n
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+        else:
+            seeds = list(seed)
+            if len(seeds) != n:
+                raise ValueError(f"seed list must have {n} entries, got {len(seeds)}")
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            mask = np.ones(n, dtype=bool)
+        else:
+            mask = np.asarray(mask)
+            if mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({n},)")
+            if not mask.any():
+                raise ValueError("options['reset_mask'] must select at least one environment")
+        for i in np.flatnonzero(mask):
+            self._reset_one(int(i), seeds[i], self._option_row(options, int(i)))
+        self._autoreset[mask] = False
+        self._needs_reset = False
+        info = self._pack_info(self._reset_values(), mask, {})
+        return self._obs.copy(), info
+
+    # ------------------------------------------------------------------ step
+    def _check_actions(self, actions) -> np.ndarray:
+        A = actions
+        if not (type(A) is np.ndarray and A.dtype in (np.float32, np.float64)):
+            try:
+                A = np.asarray(actions, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError("actions must be numeric") from None
+        if A.shape != (self.num_envs, 7):
+            raise ValueError(f"actions must have shape ({self.num_envs}, 7), got {A.shape}")
+        if not np.isfinite(A).all():
+            bad = np.flatnonzero(~np.isfinite(A).all(axis=1))
+            raise ValueError(f"actions contain NaN or inf (environments {bad[:10].tolist()})")
+        return np.ascontiguousarray(A)
+
+    def step_arrays(self, actions):
+        """The engine of :meth:`step`, returning plain arrays (used by the SB3 adapter).
+
+        Returns
+        -------
+        obs, reward, terminated, truncated : ndarray
+            As from :meth:`step` (after any same-step resets, ``obs`` holds the new episodes).
+        step_values : dict of ndarray
+            ``wind_ned, distance, is_success, diverged, reward_<term>`` of this step, before
+            resets.
+        stepped : ndarray of bool
+            Environments that stepped (not those reset at the start of this step in
+            next-step mode).
+        final_obs : ndarray or None
+            Same-step mode: the last observation of the episodes that ended (rows of all N;
+            only the ended ones are meaningful), else None.
+        """
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        A = self._check_actions(actions)
+        n = self.num_envs
+        mode = self.autoreset_mode
+        if mode == AutoresetMode.NEXT_STEP:
+            stepped = ~self._autoreset
+        else:
+            if mode == AutoresetMode.DISABLED and self._autoreset.any():
+                raise RuntimeError(
+                    "autoreset is disabled and environments "
+                    f"{np.flatnonzero(self._autoreset)[:10].tolist()} have ended: reset them "
+                    "with reset(options={'reset_mask': mask})")
+            stepped = np.ones(n, dtype=bool)
+        self._kernel(A, self._E, self._C, self._P, self._obs, stepped, self._codes)
+        codes = self._codes
+        E = self._E
+        terminated = codes > 0
+        self._steps += stepped
+        if self.max_episode_steps is None:
+            truncated = np.zeros(n, dtype=bool)
+        else:
+            truncated = stepped & (self._steps >= self.max_episode_steps)
+        reward = E[:, K.E_REWARD].copy()
+        d = E[:, K.E_DIST].copy()
+        values = {"wind_ned": E[:, K.E_WIND:K.E_WIND + 3].copy(), "distance": d,
+                  "is_success": d <= self.radius, "diverged": codes == K.DIVERGED}
+        for k, key in enumerate(_REWARD_KEYS):
+            values[key] = E[:, K.E_TERMS + k].copy()
+        for i in range(self.render_envs):
+            if stepped[i]:
+                self._trails[i].append(tuple(E[i, :3].tolist()))
+        final_obs = None
+        if mode == AutoresetMode.NEXT_STEP:
+            to_reset = ~stepped
+            if to_reset.any():
+                for i in np.flatnonzero(to_reset):
+                    self._reset_one(int(i), None, None)
+                reward[to_reset] = 0.0
+            self._autoreset = terminated | truncated
+        elif mode == AutoresetMode.SAME_STEP:
+            done = terminated | truncated
+            if done.any():
+                final_obs = self._obs.copy()
+                for i in np.flatnonzero(done):
+                    self._reset_one(int(i), None, None)
+        else:
+            self._autoreset = terminated | truncated
+        return self._obs.copy(), reward, terminated, truncated, values, stepped, final_obs
+
+    def step(self, actions):
+        """Step all airships; returns ``(obs, reward, terminated, truncated, info)``."""
+        obs, reward, terminated, truncated, values, stepped, final_obs = \
+            self.step_arrays(actions)
+        n = self.num_envs
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP and not stepped.all():
+            # sub-envs reset at the start of this step report their reset info only
+            reset = ~stepped
+            info = self._pack_info(self._merge_reset(values, reset), np.ones(n, bool), {},
+                                   zero=reset)
+        elif final_obs is not None:  # same-step mode, some episodes ended
+            done = terminated | truncated
+            fo = np.full(n, None, dtype=object)
+            for i in np.flatnonzero(done):
+                fo[i] = final_obs[i]
+            info = {"final_obs": fo, "_final_obs": done.copy(),
+                    "final_info": self._pack_info(values, done, {}), "_final_info": done.copy()}
+            info = self._pack_info(self._merge_reset(values, done), np.ones(n, bool), info,
+                                   zero=done)
+        else:
+            info = self._pack_info(values, np.ones(n, bool), {})
+        return obs, reward, terminated, truncated, info
+
+    def _merge_reset(self, values: dict, reset: np.ndarray) -> dict:
+        """``values`` with the reset keys of the ``reset`` sub-envs taken from their new
+        episodes."""
+        out = {k: v.copy() for k, v in values.items()}
+        rv = self._reset_values()
+        for k in _RESET_KEYS:
+            out[k][reset] = rv[k][reset]
+        return out
+
+    def _pack_info(self, values: dict, mask: np.ndarray, info: dict, zero=None) -> dict:
+        """Gymnasium vector info: ``info[key]`` (N, ...) and ``info["_" + key]``; entries
+        outside ``mask`` are zero, keys no sub-env reports are left out. ``zero`` marks
+        environments that carry only the reset keys (reward terms zero and masked out)."""
+        for key, v in values.items():
+            m = mask
+            if zero is not None and key in _REWARD_KEYS:
+                m = mask & ~zero
+            if not m.any():  # no sub-env reports this key (as in SyncVectorEnv)
+                continue
+            if not m.all():
+                v = v.copy()
+                v[~m] = 0
+            info[key] = v
+            info["_" + key] = m.copy()
+        return info
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        """Frames (H, W, 3) uint8 of the first ``render_envs`` sub-environments (a tuple)."""
+        if self.render_mode is None:
+            from gymnasium import logger
+
+            logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        from .envs.actions import action_to_physical
+        from .rendering import Snapshot, StationKeepingRenderer
+
+        if self._renderer is None:
+            self._renderer = StationKeepingRenderer("rgb_array", self.metadata["render_fps"])
+        t = self.template
+        frames = []
+        for i in range(self.render_envs):
+            E = self._E[i]
+            u = action_to_physical(E[K.E_PREV:K.E_PREV + 7], t.model.action_low,
+                                   t.model.action_high)
+            snap = Snapshot(state=E[:12].copy(), station=np.array(t.station),
+                            wind_ned=E[K.E_WIND:K.E_WIND + 3].copy(), action_physical=u,
+                            radius=t.radius, params=self._models[i].params,
+                            trail=np.array(self._trails[i]) if self._trails[i]
+                            else np.empty((0, 3)),
+                            time=float(self._steps[i]) * t.dt, distance=float(E[K.E_DIST]))
+            frames.append(self._renderer.render(snap))
+        return tuple(frames)
+
+    def close_extras(self, **kwargs) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        del state["_kernel"]
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._kernel = K.vec_step if self.parallel else K.vec_step_serial
+
+
+# ---------------------------------------------------------------------------- SB3 adapter
+def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs):
+    """An SB3 ``VecEnv`` of ``num_envs`` station-keeping airships, seeded ``seed + i`` at the
+    first reset. ``env_kwargs`` go to :class:`StationKeepingSB3VecEnv` (``max_episode_steps``,
+    ``info_keys``, ``render_mode`` and the single env's arguments)::
+
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+        venv = VecNormalize(VecMonitor(make_sb3_vec_env(16, seed=0)))
+        PPO("MlpPolicy", venv).learn(100_000)
+    """
+    from ._sb3 import StationKeepingSB3VecEnv
+
+    env = StationKeepingSB3VecEnv(num_envs=num_envs, **env_kwargs)
+    if seed is not None:
+        env.seed(seed)
+    return env
+
+
+def __getattr__(name: str):
+    # The SB3 adapter subclasses SB3's VecEnv: import it only when asked for (SB3 is optional).
+    if name == "StationKeepingSB3VecEnv":
+        from ._sb3 import StationKeepingSB3VecEnv
+
+        return StationKeepingSB3VecEnv
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
