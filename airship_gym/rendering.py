@@ -8,7 +8,7 @@ machine without a display falls back to SDL's dummy video driver, so it runs hea
 Left panel, top view: north up, east right, centred on the station. Right panel, side view in
 the vertical plane of the heading: forward (along the heading) right, up up. Both show the
 station and its radius, the hull outline (the exact orthographic outline of the ellipsoid),
-the nose, gondola and fins, each engine's thrust vector (0.15 m per N) and the tail motor's
+the nose, gondola and fins, each engine's thrust vector (0.3 m per N) and the tail motor's
 (0.5 m per N), a trail of the last 20 s, and a wind arrow with its speed.
 """
 
@@ -37,7 +37,7 @@ _STATION = (20, 140, 60)
 _TRAIL = (120, 150, 220)
 _WIND = (30, 90, 200)
 _TEXT = (30, 30, 40)
-_THRUST_M_PER_N = 0.15
+_THRUST_M_PER_N = 0.3
 _TAIL_M_PER_N = 0.5
 
 

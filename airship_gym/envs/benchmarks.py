@@ -14,7 +14,7 @@ import numpy as np
 from . import ENV_ID
 
 __all__ = ["bench_env_step", "bench_env_vs_pendulum", "bench_gym_step", "bench_ppo_env_share",
-           "bench_vector_env"]
+           "bench_vector_env", "benchmark_rows"]
 
 
 def bench_gym_step(env_id: str, n_steps: int = 50_000, seed: int = 0, **kwargs) -> float:
@@ -75,14 +75,15 @@ def bench_vector_env(num_envs: int = 1024, n_steps: int = 300, seed: int = 0,
     return rate
 
 
-def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int = 0
-                        ) -> dict[str, float]:
+def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int = 0,
+                        torch_threads: int | None = 1) -> dict[str, float]:
     """Share of SB3 PPO's wall time spent in the environment.
 
     Trains PPO (``MlpPolicy``, ``n_steps=256`` per env, defaults otherwise, CPU) for
     ``timesteps`` on :func:`~airship_gym.vector.make_sb3_vec_env` under ``VecMonitor`` and
-    ``VecNormalize``, timing the adapter's ``reset`` and ``step_wait``. Returns ``total_s``,
-    ``env_s``, ``share`` (env_s / total_s) and ``fps`` (timesteps per second).
+    ``VecNormalize``, timing the adapter's ``reset`` and ``step_wait``. ``torch_threads``
+    (1 by default: fastest for this small MLP; None keeps torch's setting). Returns
+    ``total_s``, ``env_s``, ``share`` (env_s / total_s) and ``fps`` (timesteps per second).
     """
     import torch
     from stable_baselines3 import PPO
@@ -107,7 +108,8 @@ def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int =
         return out
 
     venv.step_wait, venv.reset = timed_step_wait, timed_reset
-    torch.set_num_threads(max(1, torch.get_num_threads()))
+    if torch_threads is not None:
+        torch.set_num_threads(int(torch_threads))
     model = PPO("MlpPolicy", VecNormalize(VecMonitor(venv)), n_steps=256, seed=seed,
                 device="cpu", verbose=0)
     spent[0] = 0.0
@@ -116,3 +118,21 @@ def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int =
     total = time.perf_counter() - t0
     return {"total_s": total, "env_s": spent[0], "share": spent[0] / total,
             "fps": timesteps / total}
+
+
+def benchmark_rows(pendulum_rate: float, repeats: int = 3, n_steps: int = 50_000
+                   ) -> list[tuple[str, str, float, float]]:
+    """Rows ``(group, what, rate, rate / pendulum_rate)`` for ``scripts/benchmark.py``: the
+    ``gym.make`` step rate and the vector environment at N = 64 and 1024 (median of
+    ``repeats`` runs each)."""
+    def median(f):
+        return float(np.median([f() for _ in range(repeats)]))
+
+    rows = []
+    r = median(lambda: bench_env_step(n_steps))
+    rows.append(("env", "`gym.make` StationKeeping-v0 step (random actions, resets)", r,
+                 r / pendulum_rate))
+    for n, steps in ((64, 2000), (1024, 200)):
+        r = median(lambda n=n, steps=steps: bench_vector_env(n, steps))
+        rows.append(("env", f"vector env, N={n} (airship-steps/s)", r, r / pendulum_rate))
+    return rows
