@@ -1,0 +1,454 @@
+"""Trim, linearization, poles and the seed paper's closed-form hover analysis.
+
+Every expected number is derived here from the parameters (Eqs. 44-56 of Azinheira, de Paiva
+& Bueno 2002, the drag balance, Galilean invariance), not copied from a run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+from scipy.optimize import linear_sum_assignment
+
+import airship_gym as ag
+from airship_gym.analysis import (
+    LATERAL_STATES,
+    LONGITUDINAL_STATES,
+    coupling,
+    envelope_trim,
+    hover_coupled,
+    hover_inverse_approx,
+    hover_lateral_approx,
+    hover_lateral_exact,
+    hover_longitudinal_approx,
+    hover_longitudinal_exact,
+    hover_mass_matrices,
+    hover_pendulum_frequencies,
+    lateral,
+    linearize,
+    longitudinal,
+    max_holdable_wind,
+    mode_table,
+    modes,
+    pitch_polynomial_eq55,
+    poles,
+    roll_polynomial_eq56,
+    trim_hover,
+    trim_level_flight,
+    trim_station_keeping,
+)
+
+P0 = ag.AirshipParams.as800()
+VERTICAL_PLANE_WINDS = [(0.0, 0.0, 0.0), (3.0, 0.0, 0.0), (-2.0, 0.0, 1.5), (4.0, 0.0, -1.0)]
+
+
+def _hover_state(wind_body):
+    """Level hover at heading 0 drifting with the wind: V = V_w (airspeed 0)."""
+    x = np.zeros(12)
+    x[6:9] = wind_body
+    return x
+
+
+def _pole_distance(a, b) -> float:
+    """Largest distance between two pole sets after optimal pairing."""
+    a, b = np.asarray(a), np.asarray(b)
+    assert a.shape == b.shape
+    C = np.abs(a[:, None] - b[None, :])
+    r, c = linear_sum_assignment(C)
+    return float(C[r, c].max())
+
+
+def _n_qq_n_pp(p):
+    """Exact-inverse entries of Eq. 55/56 with a_x = J_xz = 0, written out."""
+    m, a, b, az = p.m, p.M_v[0, 0], p.M_v[1, 1], p.a_z
+    n_qq = 1.0 / (p.J_y + p.J_v[1, 1] - (m * az) ** 2 / (m + a))
+    n_pp = 1.0 / (p.J_x + p.L_pdot - (m * az) ** 2 / (m + b))
+    return n_qq, n_pp
+
+
+# ----------------------------------------------------------------------------- closed forms
+@pytest.mark.parametrize("params", [P0, P0.replace(a_x=0.1, J_xz=9.0)],
+                         ids=["default", "a_x=0.1,J_xz=9"])
+@pytest.mark.parametrize("wind", VERTICAL_PLANE_WINDS)
+def test_hover_subsystems_equal_exact_eqs_47_to_50(params, wind):
+    # Formulation "paper", no aerodynamics, level attitude (with a_x != 0 that attitude is
+    # not an equilibrium, but Eqs. 47-50 are the Jacobian there all the same).
+    m = ag.AirshipModel(params, "paper", aerodynamics=False)
+    A, _ = linearize(m, _hover_state(wind), np.zeros(7), wind)
+    np.testing.assert_allclose(longitudinal(A), hover_longitudinal_exact(params, wind),
+                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(lateral(A), hover_lateral_exact(params, wind), rtol=0,
+                               atol=1e-6)
+    # With the wind in the vertical plane the two subsystems are decoupled (Sec. III.E).
+    assert coupling(A) < 1e-9
+
+
+@pytest.mark.parametrize("formulation", ["paper", "kirchhoff"])
+def test_eq44_with_corrected_row_6_matches_model_in_any_wind(formulation):
+    p = P0.replace(a_x=0.1, J_xz=9.0)
+    wind = (1.0, -2.5, 0.7)
+    m = ag.AirshipModel(p, formulation, aerodynamics=False)
+    A, _ = linearize(m, _hover_state(wind), np.zeros(7), wind)
+    idx = [6, 8, 10, 4, 7, 9, 11, 3]  # u, w, q, theta, v, p, r, phi
+    np.testing.assert_allclose(A[np.ix_(idx, idx)], hover_coupled(p, wind, formulation),
+                               rtol=0, atol=1e-6)
+    # Row 6 as printed would give the yaw acceleration a roll stiffness from m g a_z; the
+    # model has m g a_x (Eqs. 43, 48): with a_x = 0 the entry vanishes.
+    m0 = ag.AirshipModel(P0, formulation, aerodynamics=False)
+    A0, _ = linearize(m0, _hover_state(wind), np.zeros(7), wind)
+    assert abs(A0[11, 3]) < 1e-9
+
+
+@pytest.mark.parametrize("wind", VERTICAL_PLANE_WINDS)
+def test_hover_poles_are_the_roots_of_eq55_and_eq56(wind):
+    m = ag.AirshipModel(P0, "paper", aerodynamics=False)
+    A, _ = linearize(m, _hover_state(wind), np.zeros(7), wind)
+    # det(sI - A_v) = s^2 * Eq. 55 and det(sI - A_h) = s * Eq. 56 (zero u, w, v columns).
+    expect_v = np.concatenate([[0, 0], np.roots(pitch_polynomial_eq55(P0, wind))])
+    expect_h = np.concatenate([[0], np.roots(roll_polynomial_eq56(P0, wind))])
+    assert _pole_distance(poles(longitudinal(A)), expect_v) < 1e-8
+    assert _pole_distance(poles(lateral(A)), expect_h) < 1e-8
+    # Exact inverses: s^2 - n_qq m a_z w_w s + n_qq m g a_z for pitch and the same with n_pp
+    # for roll (n_uq (m + a') = -m a_z n_qq; the u_w terms of Eq. 56 cancel).
+    n_qq, n_pp = _n_qq_n_pp(P0)
+    mz, w_w = P0.m * P0.a_z, wind[2]
+    np.testing.assert_allclose(pitch_polynomial_eq55(P0, wind),
+                               [1, -n_qq * mz * w_w, n_qq * mz * P0.g], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(roll_polynomial_eq56(P0, wind),
+                               [1, -n_pp * mz * w_w, n_pp * mz * P0.g, 0.0], rtol=1e-12,
+                               atol=1e-12)
+
+
+def test_pendulum_frequencies_from_the_parameter_sheet():
+    # a_z = 0.6 m, J_x = 41, J_y = 119 kg m^2: omega_theta = 0.964, omega_phi = 2.214 rad/s on
+    # the parameter sheet (which rounds with g = 9.81; g = 9.80665 gives 2.2134).
+    n_qq, n_pp = _n_qq_n_pp(P0)
+    w_theta, w_phi = hover_pendulum_frequencies(P0)
+    assert w_theta == pytest.approx(math.sqrt(n_qq * P0.m * P0.g * P0.a_z), rel=1e-12)
+    assert w_phi == pytest.approx(math.sqrt(n_pp * P0.m * P0.g * P0.a_z), rel=1e-12)
+    assert abs(w_theta - 0.964) < 5e-4 and abs(w_phi - 2.214) < 1e-3
+    m = ag.AirshipModel(P0, "paper", aerodynamics=False)
+    A, _ = linearize(m, np.zeros(12), np.zeros(7))
+    named = {md.name: md for md in modes(A)}
+    assert named["pitch pendulum"].wn == pytest.approx(w_theta, rel=1e-9)
+    assert named["roll pendulum"].wn == pytest.approx(w_phi, rel=1e-9)
+    assert sum(md.neutral for md in modes(A)) == 8  # position, heading, velocities, yaw rate
+    assert "pitch pendulum" in mode_table(modes(A))
+
+
+@pytest.mark.parametrize("w_w", [1.0, -0.5])
+def test_paper_formulation_vertical_wind_changes_pendulum_damping(w_w):
+    # Eq. 55 with exact inverses: Re(lambda) = n_qq m a_z w_w / 2, and n_pp m a_z w_w / 2 for
+    # roll; a downward wind (w_w > 0) destabilizes both.
+    wind = (0.0, 0.0, w_w)
+    m = ag.AirshipModel(P0, "paper", aerodynamics=False)
+    A, _ = linearize(m, _hover_state(wind), np.zeros(7), wind)
+    n_qq, n_pp = _n_qq_n_pp(P0)
+    named = {md.name: md for md in modes(A, state=_hover_state(wind))}
+    mz = P0.m * P0.a_z
+    assert named["pitch pendulum"].eigenvalue.real == pytest.approx(n_qq * mz * w_w / 2,
+                                                                    rel=1e-7)
+    assert named["roll pendulum"].eigenvalue.real == pytest.approx(n_pp * mz * w_w / 2,
+                                                                   rel=1e-7)
+
+
+def test_eq56_as_printed_swaps_two_terms():
+    # With a_x != 0 the approximate n_ij leave K = n_pp m a_z - n_vp (m+b) != 0; the corrected
+    # Eq. 56 is then the characteristic polynomial of Eq. 54's (p, r, phi) block, the printed
+    # one is not (its s and constant terms have the wrong units).
+    p = P0.replace(a_x=0.2)
+    wind = (3.0, 0.0, 0.5)
+    block = hover_lateral_approx(p, wind)[1:, 1:]
+    np.testing.assert_allclose(roll_polynomial_eq56(p, wind), np.poly(block), rtol=1e-10,
+                               atol=1e-12)
+    printed = roll_polynomial_eq56(p, wind, as_printed=True)
+    assert not np.allclose(printed, np.poly(block), rtol=1e-6, atol=1e-9)
+    # With a_x = 0 the two agree (the swapped terms vanish).
+    np.testing.assert_allclose(roll_polynomial_eq56(P0, wind, as_printed=True),
+                               roll_polynomial_eq56(P0, wind), rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("wind", VERTICAL_PLANE_WINDS[1:])
+def test_approximations_differ_only_by_the_neglected_terms(wind):
+    # a_x = J_xz = 0: Eqs. 51-54 are exact.
+    np.testing.assert_allclose(hover_longitudinal_approx(P0, wind),
+                               hover_longitudinal_exact(P0, wind), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(hover_lateral_approx(P0, wind), hover_lateral_exact(P0, wind),
+                               rtol=0, atol=1e-13)
+    # Otherwise exact - approx = D R + N dR, with D the inverse entries Eqs. 51-52 drop and dR
+    # the a_x w_w terms Eq. 54 drops; elementwise |exact - approx| <= |D||R| + |N||dR|.
+    for kw in [dict(a_x=0.05), dict(J_xz=5.0), dict(a_x=0.1, J_xz=9.0)]:
+        p = P0.replace(**kw)
+        m, a, b, ax, az, g = p.m, p.M_v[0, 0], p.M_v[1, 1], p.a_x, p.a_z, p.g
+        u_w, _, w_w = wind
+        M_av, M_ah = hover_mass_matrices(p)
+        n = hover_inverse_approx(p)
+        for (M, keep, R, dR, exact, approx) in [
+            (M_av, np.array([[1, 0, 1], [0, 1, 0], [1, 0, 1]]),
+             np.array([[0, 0, -(m + a) * w_w, 0], [0, 0, (m + b) * u_w, 0],
+                       [0, 0, 0, -m * g * az]]), np.zeros((3, 4)),
+             hover_longitudinal_exact(p, wind), hover_longitudinal_approx(p, wind)),
+            (M_ah, np.array([[1, 1, 0], [1, 1, 0], [0, 0, 1]]),
+             np.array([[0, (m + b) * w_w, -(m + b) * u_w, 0],
+                       [0, 0, m * (az * u_w - ax * w_w), -m * g * az],
+                       [0, -m * (az * u_w - ax * w_w), 0, m * g * ax]]),
+             np.array([[0, 0, 0, 0], [0, 0, -m * ax * w_w, 0], [0, m * ax * w_w, 0, 0]]),
+             hover_lateral_exact(p, wind), hover_lateral_approx(p, wind)),
+        ]:
+            Minv = np.linalg.inv(M)
+            D, N = Minv * (1 - keep), Minv * keep
+            bound = np.abs(D) @ np.abs(R) + np.abs(N) @ np.abs(dR)
+            diff = np.abs(exact[:3] - approx[:3])
+            assert np.all(diff <= bound + 1e-12), (kw, diff - bound)
+            assert np.all(exact[3] == approx[3])
+        assert n["n_uq"] == pytest.approx(np.linalg.inv(M_av)[0, 2], rel=1e-14)
+
+
+# ----------------------------------------------------------------------------- formulations
+@pytest.mark.parametrize("aero", [False, True], ids=["no aero", "full aero"])
+def test_kirchhoff_hover_poles_do_not_move_with_any_constant_wind(aero):
+    m = ag.AirshipModel(P0, "kirchhoff", aerodynamics=aero)
+    still = trim_hover(m, (0.0, 0.0, 0.0))
+    A0, _ = linearize(m, still.state, still.action, still.wind_ned)
+    ref = poles(A0)
+    for wind in [(3.0, 0.0, 0.0), (0.0, -4.0, 0.0), (0.0, 0.0, 1.5), (2.0, -3.0, 1.0),
+                 (-5.0, 5.0, -2.0)]:
+        t = trim_hover(m, wind)
+        A, _ = linearize(m, t.state, t.action, t.wind_ned)
+        assert _pole_distance(poles(A), ref) < 1e-8, wind
+
+
+def test_formulations_share_the_linearization_at_station_keeping():
+    # At V = 0, omega = 0 the two torque equations differ only at second order.
+    for wind in [(-3.0, 0.0, 0.0), (-6.0, 2.0, 0.0)]:
+        tk = trim_station_keeping(ag.AirshipModel(P0, "kirchhoff"), wind)
+        tp = trim_station_keeping(ag.AirshipModel(P0, "paper"), wind)
+        np.testing.assert_array_equal(tk.state, tp.state)
+        Ak, _ = linearize(ag.AirshipModel(P0, "kirchhoff"), tk.state, tk.action, wind)
+        Ap, _ = linearize(ag.AirshipModel(P0, "paper"), tk.state, tk.action, wind)
+        np.testing.assert_allclose(Ak, Ap, rtol=0, atol=1e-8)
+    # They do differ when the airship moves: hover drifting in a vertical wind (Eq. 55).
+    hk = linearize(ag.AirshipModel(P0, "kirchhoff"), _hover_state((0, 0, 1.0)), np.zeros(7),
+                   (0, 0, 1.0))[0]
+    hp = linearize(ag.AirshipModel(P0, "paper"), _hover_state((0, 0, 1.0)), np.zeros(7),
+                   (0, 0, 1.0))[0]
+    assert np.abs(hk - hp).max() > 1e-2
+
+
+# ----------------------------------------------------------------------------- trims
+def test_trim_residuals_are_below_1e_9_for_all_three_kinds():
+    m = ag.AirshipModel(P0)
+    heavy = ag.AirshipModel(P0.with_heaviness(0.02))
+    cases = [(m, trim_hover(m, (2.0, -1.0, 0.5))), (heavy, trim_hover(heavy, (1.0, 1.0, 0.0))),
+             (m, trim_level_flight(m, 2.0, 0.3, (0.0, -3.0, 0.0))),
+             (heavy, trim_level_flight(heavy, 6.0, -1.0, (1.0, 2.0, 0.0))),
+             (m, trim_station_keeping(m, (-3.0, 0.0, 0.0))),
+             (heavy, trim_station_keeping(heavy, (2.0, -4.0, 0.0)))]
+    for model, t in cases:
+        assert t.residual < 1e-9, (t.kind, t.residual)
+        d = model.derivatives(t.state, t.action, t.wind_ned)
+        assert np.linalg.norm(d[3:]) == pytest.approx(t.residual, abs=1e-15)
+        if t.kind == "station_keeping":
+            assert np.linalg.norm(d) == pytest.approx(t.residual, abs=1e-15)
+    trims = [t for _, t in cases]
+    # Station keeping: no ground velocity; hover: airspeed zero; level flight: the airspeed.
+    sk = trims[4]
+    assert np.allclose(sk.info["ground_velocity_ned"], 0)
+    assert np.allclose(m.airspeed(trims[0].state, trims[0].wind_ned), 0, atol=1e-12)
+    lf = trims[2]
+    assert np.linalg.norm(m.airspeed(lf.state, lf.wind_ned)) == pytest.approx(2.0, rel=1e-12)
+    assert lf.state[5] == 0.3
+
+
+def test_heavy_airship_hovers_on_vectored_thrust_equal_to_its_weight_excess():
+    # Airspeed zero: no aerodynamics, so the thrust vector must cancel (m - m_B) g, upwards.
+    heavy = ag.AirshipModel(P0.with_heaviness(0.02))
+    t = trim_hover(heavy, (1.0, 0.0, 0.0))
+    Ts, Tp, mu = t.action[:3]
+    S = np.array(ag.dynamics.core.dcm_ned_to_body(*t.state[3:6])).reshape(3, 3)
+    thrust_ned = S.T @ ((Ts + Tp) * np.array([math.cos(mu), 0.0, -math.sin(mu)]))
+    excess = (heavy.params.m - heavy.params.m_B) * heavy.params.g
+    np.testing.assert_allclose(thrust_ned, [0.0, 0.0, -excess], atol=1e-9)
+
+
+def test_station_keeping_in_calm_air_at_neutral_buoyancy_needs_no_thrust():
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (0.0, 0.0, 0.0), position=(5.0, -2.0, -30.0))
+    np.testing.assert_array_equal(t.action, np.zeros(7))
+    np.testing.assert_array_equal(t.state[3:], np.zeros(9))
+    np.testing.assert_array_equal(t.state[:3], [5.0, -2.0, -30.0])
+    assert t.residual == 0.0
+    assert t.saturated == ("thrust_starboard", "thrust_port")
+    # There the thrust derivative is one-sided (thrust cannot go negative).
+    _, _, info = linearize(m, t.state, t.action, t.wind_ned, return_info=True)
+    assert info["one_sided"] == {"thrust_starboard": "forward", "thrust_port": "forward"}
+
+
+def test_envelope_limit_is_where_the_thrust_saturates():
+    m = ag.AirshipModel(P0)
+    U = max_holdable_wind(m, 0.0)
+    # Axial drag only, 2 T_max = 1/2 rho Vol^(2/3) C_D0 (U cos theta)^2: within the small
+    # trim pitch (|theta| < 2 deg) of that.
+    q = 0.5 * P0.rho * P0.volume ** (2 / 3) * P0.C_D0
+    U_drag = math.sqrt(2 * P0.thrust_max / q)
+    assert U_drag <= U <= U_drag / math.cos(math.radians(2.0))
+    env = envelope_trim(m, 0.0)
+    assert {"thrust_starboard", "thrust_port"} <= set(env.saturated)
+    np.testing.assert_allclose(env.action[:2], P0.thrust_max, rtol=1e-9)
+    assert env.residual < 1e-9
+    just_inside = trim_station_keeping(m, (-0.999 * U, 0.0, 0.0))
+    # Thrust scales with U^2: 0.999^2 of the maximum.
+    assert just_inside.action[:2].sum() == pytest.approx(2 * P0.thrust_max * 0.999**2,
+                                                         rel=2e-3)
+    assert not just_inside.saturated
+
+
+def test_wind_beyond_the_envelope_raises_naming_the_largest_wind():
+    m = ag.AirshipModel(P0)
+    U = max_holdable_wind(m, 0.0)
+    with pytest.raises(ValueError, match=f"largest holdable wind .* is {U:.4f} m/s"):
+        trim_station_keeping(m, (-1.01 * U, 0.0, 0.0))
+    # Heading into a wind from the east: same limit.
+    with pytest.raises(ValueError, match=f"{U:.4f} m/s"):
+        trim_station_keeping(m, (0.0, -1.01 * U, 0.0))
+    # A wind from the side at fixed heading cannot be held at all: with no axial airspeed
+    # the engines (thrust in the x-z plane only) must be idle, and the tail motor alone
+    # cannot balance both the side force and its own yaw moment.
+    assert max_holdable_wind(m, 90.0) == 0.0
+    with pytest.raises(ValueError, match=r"0\.0000 m/s"):
+        trim_station_keeping(m, (0.0, -1.0, 0.0), heading=0.0)
+
+
+def test_station_keeping_poles_do_not_depend_on_the_wind_direction():
+    # Heading into the wind, the problem is symmetric under a rotation about the vertical.
+    m = ag.AirshipModel(P0)
+    a = trim_station_keeping(m, (-4.0, 0.0, 0.0))
+    b = trim_station_keeping(m, (0.0, -4.0, 0.0))
+    assert b.state[5] == pytest.approx(math.pi / 2)
+    pa = poles(linearize(m, a.state, a.action, a.wind_ned)[0])
+    pb = poles(linearize(m, b.state, b.action, b.wind_ned)[0])
+    assert _pole_distance(pa, pb) < 1e-6
+
+
+# ----------------------------------------------------------------------------- linear vs nonlinear
+def _linear_vs_nonlinear(m, trim, dx, t_end=20.0, dt=0.1):
+    A, _ = linearize(m, trim.state, trim.action, trim.wind_ned)
+    sim = ag.Simulator(m, wind=ag.ConstantWind(trim.wind_ned), state=trim.state + dx, dt=dt)
+    n = int(round(t_end / dt))
+    X = sim.rollout(np.tile(trim.action, (n, 1))) - trim.state
+    Phi = expm(A * dt)
+    L = [dx]
+    for _ in range(n):
+        L.append(Phi @ L[-1])
+    return A, X, np.array(L)
+
+
+def _rms_ratio(X, L, idx) -> float:
+    err = X[:, idx] - L[:, idx]
+    return float(np.sqrt((err**2).sum() / (L[:, idx] ** 2).sum()))
+
+
+def test_linear_model_predicts_the_pitch_response_at_station_keeping():
+    # 1 deg pitch about the station-keeping trim in a 3 m/s headwind: the longitudinal modes
+    # there are stable, and 20 s of the nonlinear response follow the linear one.
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (-3.0, 0.0, 0.0))
+    dx = np.zeros(12)
+    dx[4] = math.radians(1.0)
+    _, X, L = _linear_vs_nonlinear(m, t, dx)
+    lon = [6, 8, 10, 4]
+    assert _rms_ratio(X, L, lon) < 0.05
+    assert np.abs(X[:, [7, 9, 11, 3, 5]]).max() < 1e-9  # a symmetric trim: no lateral motion
+
+
+def test_linear_model_predicts_the_sway_divergence_at_station_keeping():
+    # The trim in a 3 m/s headwind has a yaw-sway divergence: the hull's Munk yaw moment
+    # (b' - a') eta_k V^2 beats the fins' weathercock stiffness. A 0.1 m/s sway perturbation
+    # grows by exp(lambda 20 s) ~ 1e3 in 20 s and leaves the linear range, so the check is
+    # made (a) on the perturbation that the linear model predicts to reach 0.1 m/s at 20 s,
+    # and (b) on the growth rate of the nonlinear response.
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (-3.0, 0.0, 0.0))
+    A, _ = linearize(m, t.state, t.action, t.wind_ned)
+    lam = poles(A).real.max()
+    assert lam > 0.1
+    dx = np.zeros(12)
+    dx[7] = 0.1 * math.exp(-lam * 20.0)
+    _, X, L = _linear_vs_nonlinear(m, t, dx)
+    lat = [7, 9, 11, 3, 5]
+    assert np.abs(L[:, 7]).max() == pytest.approx(0.1, rel=0.5)
+    assert _rms_ratio(X, L, lat) < 0.05
+    # Growth of the nonlinear heading error over the last 10 s matches the unstable pole.
+    k = np.arange(100, 201)
+    rate = np.polyfit(k * 0.1, np.log(np.abs(X[k, 5])), 1)[0]
+    assert rate == pytest.approx(lam, rel=0.03)
+
+
+# ----------------------------------------------------------------------------- linearize, modes
+def test_input_matrix_of_the_tail_motor_is_the_inverse_mass_matrix_column():
+    # Tail thrust T_t gives force (0, T_t, 0) and yaw torque x_t T_t (Eq. 23: F_p), so
+    # dxdot/dT_t = Mbar_a^-1 [0, 1, 0, 0, 0, x_t] in the acceleration rows.
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (-3.0, 0.0, 0.0))
+    _, B, info = linearize(m, t.state, t.action, t.wind_ned, return_info=True)
+    expect = P0.Mbar_a_inv @ np.array([0.0, 1.0, 0.0, 0.0, 0.0, P0.tail_x])
+    np.testing.assert_allclose(B[6:, 6], expect, rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(B[:6, 6], 0.0, atol=1e-12)
+    assert info["one_sided"] == {}
+
+
+def test_modes_named_from_eigenvectors_at_station_keeping():
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (-3.0, 0.0, 0.0))
+    A, _ = linearize(m, t.state, t.action, t.wind_ned)
+    md = modes(A, params=P0, state=t.state)
+    names = [x.name for x in md]
+    assert "roll pendulum" in names and "surge" in names
+    surge = next(x for x in md if x.name == "surge")
+    # Surge: d(drag)/du = -2 q_a Vol^(2/3) C_D0 U over the surge mass m + a' (the thrust is
+    # fixed), nearly decoupled from the rest.
+    q = 0.5 * P0.rho * P0.volume ** (2 / 3) * P0.C_D0
+    assert surge.eigenvalue.real == pytest.approx(-2 * q * 3.0 / P0.M_a[0, 0], rel=0.05)
+    # Three position poles are exactly neutral; the heading is neutral relative to the air.
+    assert sum(x.neutral for x in md) == 4
+    # 4x4 subsystems take their state names.
+    sub = modes(lateral(A), state_names=LATERAL_STATES, params=P0)
+    assert any(x.name == "roll pendulum" for x in sub)
+    assert len(modes(longitudinal(A), state_names=LONGITUDINAL_STATES)) >= 3
+
+
+def test_bad_input_raises_value_error_naming_the_problem():
+    m = ag.AirshipModel(P0)
+    with pytest.raises(ValueError, match="wind_ned"):
+        trim_station_keeping(m, (np.nan, 0.0, 0.0))
+    with pytest.raises(ValueError, match="wind_ned"):
+        trim_hover(m, (1.0, 2.0))
+    with pytest.raises(ValueError, match="airspeed"):
+        trim_level_flight(m, -1.0)
+    with pytest.raises(ValueError, match="heading"):
+        trim_station_keeping(m, (1.0, 0.0, 0.0), heading=float("nan"))
+    with pytest.raises(ValueError, match="state"):
+        linearize(m, np.zeros(11), np.zeros(7))
+    with pytest.raises(ValueError, match="action"):
+        linearize(m, np.zeros(12), np.full(7, np.inf))
+    with pytest.raises(ValueError, match="model"):
+        linearize("not a model", np.zeros(12), np.zeros(7))
+    with pytest.raises(ValueError, match="square"):
+        poles(np.zeros((3, 4)))
+    with pytest.raises(ValueError, match="NaN"):
+        modes(np.full((12, 12), np.nan))
+    with pytest.raises(ValueError, match="state_names"):
+        modes(np.eye(4))
+    with pytest.raises(ValueError, match="12x12"):
+        longitudinal(np.eye(4))
+    with pytest.raises(ValueError, match="v_w = 0"):
+        hover_longitudinal_exact(P0, (0.0, 1.0, 0.0))
+    with pytest.raises(ValueError, match="neutral buoyancy"):
+        hover_lateral_exact(P0.with_heaviness(0.05), (1.0, 0.0, 0.0))
+    with pytest.raises(ValueError, match="wind_body"):
+        pitch_polynomial_eq55(P0, (1.0, np.nan, 0.0))
+    with pytest.raises(ValueError, match="relative_direction_deg"):
+        max_holdable_wind(m, float("nan"))
