@@ -109,7 +109,8 @@ class StationKeepingSB3VecEnv(VecEnv):
         obs, reward, terminated, truncated, values, _, final_obs = \
             self.venv.step_arrays(self._actions)
         dones = terminated | truncated
-        cols = [values[k].tolist() for k in self.info_keys]
+        cols = [list(values[k]) if values[k].ndim > 1 else values[k].tolist()
+                for k in self.info_keys]
         keys = self.info_keys
         tl = (truncated & ~terminated).tolist()
         infos = [dict(zip(keys, row, strict=True)) for row in zip(*cols, strict=True)] \

@@ -6,9 +6,10 @@
     envs = gym.make_vec("airship_gym/StationKeeping-v0", num_envs=1024,
                         vectorization_mode="vector_entry_point")
 
-Each step is one parallel numba call (:func:`airship_gym.envs.kernels.vec_step`) running, for
-every airship, the same compiled step as :class:`~airship_gym.envs.StationKeepingEnv`: action
-mapping, RK4, termination, reward terms and observation. Episodes are drawn by the same
+Each step is one compiled call (:func:`airship_gym.envs.kernels.vec_step`, or one per thread
+on a share of the rows) running, for every airship, the same compiled step as
+:class:`~airship_gym.envs.StationKeepingEnv`: action mapping, RK4, termination, reward terms
+and observation. Episodes are drawn by the same
 :func:`~airship_gym.envs.sampling.sample_episode` with one random generator per sub-environment,
 seeded ``seed + i`` by ``reset(seed=seed)`` as Gymnasium's vector environments do, so sub-env
 ``i`` reproduces a single env seeded ``seed + i`` exactly (observations, rewards, flags and
@@ -24,7 +25,9 @@ the same engine to SB3's ``VecEnv`` API.
 
 from __future__ import annotations
 
+import os
 from collections import deque
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -67,11 +70,12 @@ class StationKeepingVectorEnv(VectorEnv):
     render_envs : int
         How many sub-environments ``render()`` draws (1 by default: each frame costs
         milliseconds).
-    parallel : bool or None
-        Step the airships on all of numba's threads (True) or on the calling thread (False);
-        None (default) chooses threads from N = 256 on. Results are identical either way.
-        On a machine whose cores are busy with other work, threads can be slower than one
-        (the step waits for the slowest thread): pass False there.
+    num_threads : int or None
+        Threads that step the airships, each a contiguous share of the rows through the
+        compiled kernel (which releases the GIL). None (default): one per CPU from N = 256 on,
+        else 1 (the calling thread). Results are identical for any count. Worker threads
+        block when idle (no spin-waiting), so a machine busy with other work costs at most
+        the share of the CPUs it takes.
     **env_kwargs
         The keyword arguments of :class:`~airship_gym.envs.StationKeepingEnv` (formulation,
         params, wind range, dt, radius, reward weights, randomisation, ...).
@@ -91,7 +95,7 @@ class StationKeepingVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, max_episode_steps: int | None = 1200,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, render_envs: int = 1,
-                 parallel: bool | None = None, **env_kwargs) -> None:
+                 num_threads: int | None = None, **env_kwargs) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) \
                 or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
@@ -138,8 +142,17 @@ class StationKeepingVectorEnv(VectorEnv):
         self._trails = [deque(maxlen=200) for _ in range(self.render_envs)]
         self._renderer = None
         self._needs_reset = True
-        self.parallel = (n >= 256) if parallel is None else bool(parallel)
-        self._kernel = K.vec_step if self.parallel else K.vec_step_serial
+        if num_threads is None:
+            num_threads = (os.cpu_count() or 1) if n >= 256 else 1
+        if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)) \
+                or num_threads < 1:
+            raise ValueError(f"num_threads must be a positive integer or None, got "
+                             f"{num_threads!r}")
+        self.num_threads = int(min(num_threads, n))
+        bounds = np.linspace(0, n, self.num_threads + 1).astype(int)
+        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:],
+                                                              strict=True)]
+        self._pool: ThreadPoolExecutor | None = None
 
     # ------------------------------------------------------------------ per-env views
     @property
@@ -303,7 +316,7 @@ class StationKeepingVectorEnv(VectorEnv):
                     f"{np.flatnonzero(self._autoreset)[:10].tolist()} have ended: reset them "
                     "with reset(options={'reset_mask': mask})")
             stepped = np.ones(n, dtype=bool)
-        self._kernel(A, self._E, self._C, self._P, self._obs, stepped, self._codes)
+        self._run_kernel(A, stepped)
         codes = self._codes
         E = self._E
         terminated = codes > 0
@@ -338,6 +351,19 @@ class StationKeepingVectorEnv(VectorEnv):
         else:
             self._autoreset = terminated | truncated
         return self._obs.copy(), reward, terminated, truncated, values, stepped, final_obs
+
+    def _run_kernel(self, A: np.ndarray, stepped: np.ndarray) -> None:
+        E, C, P, obs, codes = self._E, self._C, self._P, self._obs, self._codes
+        if self.num_threads == 1:
+            K.vec_step(A, E, C, P, obs, stepped, codes)
+            return
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(self.num_threads,
+                                            thread_name_prefix="airship_gym-vector")
+        futures = [self._pool.submit(K.vec_step, A[s], E[s], C, P[s], obs[s], stepped[s],
+                                     codes[s]) for s in self._slices]
+        for f in futures:
+            f.result()
 
     def step(self, actions):
         """Step all airships; returns ``(obs, reward, terminated, truncated, info)``."""
@@ -420,16 +446,15 @@ class StationKeepingVectorEnv(VectorEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def __getstate__(self):
         state = self.__dict__.copy()
         state["_renderer"] = None
-        del state["_kernel"]
+        state["_pool"] = None
         return state
-
-    def __setstate__(self, state):
-        self.__dict__.update(state)
-        self._kernel = K.vec_step if self.parallel else K.vec_step_serial
 
 
 # ---------------------------------------------------------------------------- SB3 adapter

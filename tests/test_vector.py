@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 
 import gymnasium as gym
@@ -114,16 +115,21 @@ def test_vector_env_equals_single_envs_with_reset_options():
 
 
 def test_threaded_and_serial_steps_are_identical():
-    a = StationKeepingVectorEnv(300, parallel=True, **SHORT)
-    b = StationKeepingVectorEnv(300, parallel=False, **SHORT)
-    oa, _ = a.reset(seed=5)
-    ob, _ = b.reset(seed=5)
+    a = StationKeepingVectorEnv(300, num_threads=3, **SHORT)
+    b = StationKeepingVectorEnv(300, num_threads=1, **SHORT)
+    assert StationKeepingVectorEnv(300).num_threads == min(300, os.cpu_count())
+    assert StationKeepingVectorEnv(64).num_threads == 1
+    a.reset(seed=5)
+    b.reset(seed=5)
     rng = np.random.default_rng(0)
     for _ in range(40):
         act = rng.uniform(-1, 1, (300, 7))
         sa, sb = a.step(act), b.step(act)
         for x, y in zip(sa[:4], sb[:4], strict=True):
             assert np.asarray(x).tobytes() == np.asarray(y).tobytes()
+    a.close()
+    with pytest.raises(ValueError, match="num_threads"):
+        StationKeepingVectorEnv(4, num_threads=0)
 
 
 def test_seeding_is_deterministic_and_per_env():

@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ..dynamics import core
 from .actions import to_physical_into
@@ -127,25 +127,16 @@ def observe_row(E, C, obs):
     E[E_DIST] = math.sqrt(dN * dN + dE * dE + dD * dD)
 
 
-@njit(parallel=True, cache=True, nogil=True)
+@njit(cache=True, nogil=True)
 def vec_step(A, E, C, P, obs, active, codes):
     """:func:`step_core` for every row ``i`` with ``active[i]``; ``A`` (N, 7) actions, ``E``
     (N, E_SIZE), ``P`` (N, SIZE) parameter vectors, ``obs`` (N, 21), ``codes`` (N,) int8 out.
-    Rows are split into one chunk per thread so that each chunk allocates its scratch once."""
-    n = E.shape[0]
-    nchunk = min(n, 64)
-    for c in prange(nchunk):
-        work = np.empty(WORK_SHAPE)
-        for i in range(c * n // nchunk, (c + 1) * n // nchunk):
-            if active[i]:
-                codes[i] = step_core(A[i], E[i], C, P[i], work, obs[i])
-            else:
-                codes[i] = RUNNING
 
-
-@njit(cache=True, nogil=True)
-def vec_step_serial(A, E, C, P, obs, active, codes):
-    """:func:`vec_step` on the calling thread only (small batches, busy machines)."""
+    Releases the GIL: the vector environment runs it on disjoint row ranges from several
+    threads. (Python threads rather than numba's ``prange``: OpenMP workers spin-wait, which
+    on a machine busy with other processes made a 1024-airship step up to 3x slower than one
+    thread, and a 64-airship step 40x slower.)
+    """
     work = np.empty(WORK_SHAPE)
     for i in range(E.shape[0]):
         if active[i]:
