@@ -503,3 +503,13 @@ def test_record_video_writes_a_file(tmp_path):
     env.close()
     files = list((tmp_path / "videos").glob("*.mp4"))
     assert files and files[0].stat().st_size > 1000
+
+
+def test_missing_pygame_gives_an_install_hint(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "pygame", None)  # makes `import pygame` fail
+    env = StationKeepingEnv(render_mode="rgb_array")
+    env.reset(seed=0)
+    with pytest.raises(gym.error.DependencyNotInstalled, match="pip install pygame-ce"):
+        env.render()
