@@ -452,3 +452,53 @@ def test_bad_input_raises_value_error_naming_the_problem():
         pitch_polynomial_eq55(P0, (1.0, np.nan, 0.0))
     with pytest.raises(ValueError, match="relative_direction_deg"):
         max_holdable_wind(m, float("nan"))
+
+
+# ----------------------------------------------------------------------------- loci, claims
+def test_claim_verdicts_for_kirchhoff_follow_from_galilean_invariance():
+    # Kirchhoff formulation: at a fixed airspeed no pole moves with a constant wind, so every
+    # claim of a change is "not reproduced" and every claim of insensitivity "reproduced".
+    from airship_gym.analysis.loci import sweep
+    from airship_gym.analysis.report import evaluate_claims
+
+    m = ag.AirshipModel(P0, "kirchhoff")
+    loci = {k: sweep(m, k, [0.0, 2.5, 5.0]) for k in
+            ("fig2", "fig3", "fig4", "fig4_headwind", "fig5")}
+    for L in loci.values():
+        for t in L.tracks:
+            assert np.abs(t.eigenvalues - t.eigenvalues[0]).max() < 1e-7, (L.case.key, t.label)
+    rows = {r["key"]: r["results"]["kirchhoff"] for r in evaluate_claims({"kirchhoff": loci})}
+    for key in ("2a", "3a", "5a"):
+        assert rows[key]["status"] == "reproduced", key
+    for key in ("2b", "3b", "3c", "4b", "4d", "5b", "5c"):
+        assert rows[key]["status"] == "not reproduced", key
+    # Fig. 4a: the pendulums are damped at 2 m/s, but the Munk yaw moment beats the fins'
+    # weathercock stiffness, so a divergence appears: "partly".
+    munk = (P0.M_v[1, 1] - P0.M_v[0, 0]) * P0.eta_k
+    fins = (abs(P0.fin_x) * 0.5 * P0.rho * P0.fin_area * P0.fin_efficiency
+            * P0.fin_lift_slope * sum(math.sin(g) ** 2 for g in P0.fin_angles))
+    assert munk > fins
+    assert rows["4a"]["status"] == "partly"
+    assert max(t.eigenvalues.real.max() for t in loci["fig4"].tracks) > 0
+
+
+def test_pole_script_writes_figures_json_and_report(tmp_path):
+    pytest.importorskip("matplotlib")
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "poles.py"
+    spec = importlib.util.spec_from_file_location("poles_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--out", str(tmp_path), "--n-paper", "2", "--n-station", "2"]) == 0
+    data = json.loads((tmp_path / "poles.json").read_text())
+    assert {c["key"] for c in data["claims"]} >= {"2a", "2b", "3a", "3b", "3c", "4a", "4b",
+                                                  "4c", "4d", "5a", "5b", "5c"}
+    report = (tmp_path / "poles-report.md").read_text()
+    for stem in ("poles_fig2", "poles_fig3", "poles_fig4", "poles_fig5",
+                 "poles_station_headwind"):
+        assert (tmp_path / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"{stem}.png" in report
+    assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporaries
