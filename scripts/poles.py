@@ -21,7 +21,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from airship_gym.analysis.plotting import atomic_write_text
-from airship_gym.analysis.study import claims_reasons, run_pole_study
+from airship_gym.analysis.study import ENVELOPE_DIRECTIONS, claims_reasons, run_pole_study
 
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN = "<!-- BEGIN GENERATED: scripts/poles.py -->"
@@ -49,12 +49,17 @@ def main(argv=None) -> int:
                     help="wind speeds in the paper's 0-5 m/s range (default 21)")
     ap.add_argument("--n-station", type=int, default=31,
                     help="wind speeds from 0 to the station-keeping envelope (default 31)")
+    ap.add_argument("--envelope-directions", type=float, nargs="+",
+                    default=list(ENVELOPE_DIRECTIONS), metavar="DEG",
+                    help="wind directions off the nose for the envelope table (default "
+                         f"{' '.join(f'{d:g}' for d in ENVELOPE_DIRECTIONS)})")
     ap.add_argument("--dpi", type=int, default=100, help="figure resolution (default 100)")
     args = ap.parse_args(argv)
     if args.n_paper < 2 or args.n_station < 2:
         ap.error("--n-paper and --n-station must be at least 2")
 
-    study = run_pole_study(n_paper=args.n_paper, n_station=args.n_station, progress=tqdm)
+    study = run_pole_study(n_paper=args.n_paper, n_station=args.n_station, progress=tqdm,
+                           envelope_directions=args.envelope_directions)
     written = study.write(args.out, dpi=args.dpi, progress=tqdm)
     for key, path in written.items():
         print(f"{key}: {path}")

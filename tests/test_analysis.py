@@ -492,7 +492,8 @@ def test_pole_script_writes_figures_json_and_report(tmp_path):
     spec = importlib.util.spec_from_file_location("poles_script", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
-    assert mod.main(["--out", str(tmp_path), "--n-paper", "2", "--n-station", "2"]) == 0
+    assert mod.main(["--out", str(tmp_path), "--n-paper", "2", "--n-station", "2",
+                     "--envelope-directions", "0"]) == 0
     data = json.loads((tmp_path / "poles.json").read_text())
     assert {c["key"] for c in data["claims"]} >= {"2a", "2b", "3a", "3b", "3c", "4a", "4b",
                                                   "4c", "4d", "5a", "5b", "5c"}

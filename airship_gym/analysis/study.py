@@ -182,18 +182,25 @@ class PoleStudy:
             att = t.attitude_deg
             sat = ", ".join(t.saturated) if s > 0 else "(no trim above 0)"
             lines.append(f"| {d:g} | {s:.3f} | {sat} | {att[0]:.1f}, {att[1]:.1f} |")
+        side = ("A wind from the side at fixed heading cannot be held at any speed: the "
+                "engines thrust only in the x-z plane, with no axial airspeed their thrust must "
+                "vanish, and then the tail motor cannot balance both the side force and its "
+                "own yaw moment." if env90 == 0.0 else
+                f"A wind from the side at fixed heading can be held up to {env90:.3f} m/s.")
+        none = [d for d, (s_, _) in self.envelope.items() if s_ == 0.0 and d > 0]
+        off = (f" From {min(none):g} deg off the nose on, the search (continuation in wind "
+               "speed, and in direction from the headwind trims) finds no trim at any wind "
+               "speed: the rudder, the differential thrust and the tail motor fall short of "
+               "the hull's Munk yaw moment, whose slope exceeds the fins' weathercock "
+               "stiffness. A station-keeping airship must turn into the wind." if none else "")
         lines += [
             "",
             f"Headwind: the limit, {env0:.3f} m/s, is where both engines reach "
             f"{p.thrust_max:g} N (the axial-drag estimate "
             f"sqrt(2 T_max / (1/2 rho Vol^(2/3) C_D0)) = {self.notes['drag_limit']:.3f} m/s). "
-            f"A wind from the side at fixed heading cannot be held at any speed "
-            f"(limit {env90:.3f} m/s): the engines thrust only in the x-z plane, with no "
-            "axial airspeed their thrust must vanish, and then the tail motor cannot balance "
-            "both the side force and its own yaw moment. Off the nose by more than about "
-            "1.5 deg the rudder cannot hold the hull's Munk yaw moment, whose slope exceeds "
-            "the fins' weathercock stiffness; a station-keeping airship must turn into the "
-            "wind.",
+            + side + off + " Off the nose the trims use large roll angles (the solver allows "
+            "45 deg), and the holdable winds need not form an interval: light winds a few "
+            "degrees off the nose cannot be held where moderate ones can.",
             "",
             "### Station keeping: open-loop poles",
             "",
@@ -314,7 +321,8 @@ def _hover_check(params: AirshipParams, wind_body=(-3.0, 0.0, 1.0)) -> dict:
 
 
 def run_pole_study(params: AirshipParams | None = None, n_paper: int = 21,
-                   n_station: int = 31, progress: Callable | None = None) -> PoleStudy:
+                   n_station: int = 31, progress: Callable | None = None,
+                   envelope_directions=ENVELOPE_DIRECTIONS) -> PoleStudy:
     """Sweep every case, evaluate the claims, compute the envelope and station-keeping poles.
 
     Parameters
@@ -327,6 +335,9 @@ def run_pole_study(params: AirshipParams | None = None, n_paper: int = 21,
         Wind speeds from 0 to the station-keeping envelope.
     progress : callable, optional
         Wraps iterables of work items (e.g. ``tqdm.tqdm``).
+    envelope_directions : sequence of float
+        Wind directions off the nose (deg) of the envelope table; 0 and 90 are always
+        included.
 
     Returns
     -------
@@ -344,7 +355,8 @@ def run_pole_study(params: AirshipParams | None = None, n_paper: int = 21,
 
     km = models["kirchhoff"]
     env = {}
-    for d in wrap(ENVELOPE_DIRECTIONS, desc="envelope"):
+    dirs = sorted({0.0, 90.0, *(float(d) for d in envelope_directions)})
+    for d in wrap(dirs, desc="envelope"):
         env[float(d)] = (max_holdable_wind(km, d), envelope_trim(km, d))
     top = env[0.0][0] * (1.0 - 1e-6)
     st_speeds = np.linspace(0.0, top, n_station)

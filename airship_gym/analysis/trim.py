@@ -60,7 +60,7 @@ EFFORT_WEIGHTS = np.array([1.0, 1.0, 1e-4, 1.0, 1.0, 1.0, 1.0])
 ATTITUDE_WEIGHT = 1e-6
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class TrimResult:
     """An equilibrium of the model.
 
@@ -454,21 +454,47 @@ def trim_station_keeping(model: AirshipModel, wind_ned=(0.0, 0.0, 0.0),
     beta = _relative_direction(w, psi)
     starts = [prob.guess(), np.zeros(9)]
     y, notes = _solve(prob, starts)
+    if y is None and beta != 0.0 and speed > 0.0:
+        # Off the nose: continue in direction from the headwind trim at this speed.
+        y = _direction_continuation(model, speed, beta, psi, pos, w[2])
+        notes += "; continuation in wind direction from the headwind trim: " + (
+            "converged" if y is not None else "failed")
+        if y is not None:
+            y, more = _solve(prob, [y])
+            notes += "; " + more
     if y is None:
-        limit, y_env = _envelope(model, beta)
+        limit, _ = _envelope(model, beta)
+        where = (f"a {speed:.4g} m/s wind from {beta:.1f} deg off the nose"
+                 + ("" if w[2] == 0 else f" (vertical {w[2]:.3g} m/s)"))
         if speed > limit * (1.0 - 1e-7) or w[2] != 0.0:
-            raise ValueError(
-                f"no station-keeping trim: a {speed:.4g} m/s wind from {beta:.1f} deg off the "
-                f"nose{'' if w[2] == 0 else f' (vertical {w[2]:.3g} m/s)'} is beyond the "
-                f"envelope; the largest holdable wind from that direction is {limit:.4f} m/s")
-        # Inside the envelope: continue from the envelope's own trim.
-        y, more = _solve(prob, [y_env])
-        notes += "; " + more
-        if y is None:
-            raise RuntimeError(f"station-keeping trim not found at {speed:.4g} m/s although "
-                               f"the envelope reaches {limit:.4f} m/s; solver: {notes}")
+            raise ValueError(f"no station-keeping trim: {where} is beyond the envelope; the "
+                             f"largest holdable wind from that direction is {limit:.4f} m/s")
+        raise ValueError(f"no station-keeping trim found for {where}, although the largest "
+                         f"holdable wind from that direction is {limit:.4f} m/s: off the nose "
+                         "the holdable winds need not form an interval (light winds are "
+                         f"harder to hold than moderate ones); solver: {notes}")
     return _result(prob, y, "station_keeping", True,
                    {"solver": notes, "relative_direction_deg": beta})
+
+
+#: Largest step (deg) of a continuation in wind direction.
+_DIRECTION_STEP = 0.25
+
+
+def _direction_continuation(model, speed, beta, psi, pos, w_down=0.0, y_start=None):
+    """Station-keeping trim for a wind from ``beta`` deg off the nose, reached from the
+    headwind trim at the same speed through steps of at most 0.25 deg; None if a step fails.
+    """
+    n = max(1, int(math.ceil(abs(beta) / _DIRECTION_STEP)))
+    y = y_start
+    for b in np.linspace(0.0, beta, n + 1):
+        w = wind_from_relative_direction(speed, b, psi)
+        w[2] = w_down
+        prob = _station_problem(model, w, psi, pos)
+        y, _ = _solve(prob, [y, prob.guess()] if y is not None else [prob.guess()])
+        if y is None:
+            return None
+    return y
 
 
 # ----------------------------------------------------------------------------- envelope
@@ -493,8 +519,13 @@ def max_holdable_wind(model: AirshipModel, relative_direction_deg: float = 0.0) 
     -----
     Solved as ``max U`` subject to the six trim equations of station keeping with the wind
     ``-U (cos beta, sin beta, 0)`` at heading 0, over roll, pitch and the actuators within
-    their bounds (SLSQP from a trim at a lower wind). Cached per parameters, formulation,
-    aerodynamics and direction.
+    their bounds, by SLSQP from the strongest trim found by continuation (in wind speed from
+    ``beta``, and in direction from headwind trims). For a headwind the holdable winds are
+    the interval up to the thrust limit. Off the nose the search is local, and the holdable
+    winds need not form an interval: a few degrees off, moderate winds can be held (the roll
+    attitude is cheap against the aerodynamic moments) where light ones cannot. Straight from
+    the side (90 deg) nothing can be held: with no axial airspeed the engines must be idle.
+    Cached per parameters, formulation, aerodynamics and direction.
     """
     model = _check_model(model)
     beta = _finite_scalar(relative_direction_deg, "relative_direction_deg")
@@ -522,26 +553,41 @@ def _envelope_cached(params, formulation, aerodynamics, beta) -> tuple[float, np
     model = AirshipModel(params, formulation, aerodynamics)
     unit = wind_from_relative_direction(1.0, beta)
     prob = _station_problem(model, unit, 0.0, np.zeros(3))
+    origin = np.zeros(3)
+
+    def feasible_path(direction):
+        """Trims at growing wind 0.5 * 1.5^k from ``direction``, until one fails."""
+        path, y, U = [], None, 0.5
+        d_unit = wind_from_relative_direction(1.0, direction)
+        while U < 100.0:
+            pb = _station_problem(model, d_unit * U, 0.0, origin)
+            y, _ = _solve(pb, [y, pb.guess()] if y is not None else [pb.guess()])
+            if y is None:
+                break
+            path.append((U, y))
+            U *= 1.5
+        return path
+
+    # Feasible starts: trims at growing wind straight from beta, and headwind trims carried
+    # over to beta by continuation in direction (off the nose the holdable winds need not
+    # form an interval, so both are needed).
+    starts = feasible_path(beta)
+    if beta != 0.0:
+        for U, y0 in feasible_path(0.0)[::2]:
+            y = _direction_continuation(model, U, beta, 0.0, origin, 0.0, y0)
+            if y is not None:
+                starts.append((U, y))
+    if not starts:
+        return 0.0, np.zeros(9)
+    U_ok, y_ok = max(starts, key=lambda s: s[0])
+
     U_SCALE = 10.0
-
-    def g(yu):
-        return prob.g(yu[:-1], unit * (yu[-1] * U_SCALE))
-
-    # Continuation: trims at growing wind until one fails; the last success starts SLSQP.
-    y_ok, U_ok = np.zeros(9), 0.0
-    U = 0.5
-    while U < 100.0:
-        prob.wind = np.ascontiguousarray(unit * U)
-        y, _ = _solve(prob, [y_ok, prob.guess()])
-        if y is None:
-            break
-        y_ok, U_ok = y, U
-        U *= 1.5
-    if U_ok == 0.0:
-        prob.wind = np.ascontiguousarray(unit * 0.0)
     lo = np.append(prob.lo, 0.0)
     hi = np.append(prob.hi, 20.0)
     cost = prob.cost
+
+    def g(yu):
+        return prob.g(yu[:-1], unit * (yu[-1] * U_SCALE))
 
     def jac(yu):
         cols = []
@@ -579,6 +625,7 @@ def _envelope_cached(params, formulation, aerodynamics, beta) -> tuple[float, np
     prob.wind = np.ascontiguousarray(unit * U_max)
     y = prob.polish(yu[:-1])
     if np.linalg.norm(prob.g(y)) > TRIM_TOL or U_max < U_ok:
-        raise RuntimeError(f"envelope search failed at {beta} deg: {res.message}, "
-                           f"U = {U_max:.6g}, |g| = {np.linalg.norm(prob.g(y)):.2e}")
+        # SLSQP did not improve on the best trim found: keep that one.
+        prob.wind = np.ascontiguousarray(unit * U_ok)
+        return U_ok, y_ok
     return U_max, y
