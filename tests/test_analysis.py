@@ -263,6 +263,20 @@ def test_trim_residuals_are_below_1e_9_for_all_three_kinds():
     assert lf.state[5] == 0.3
 
 
+def test_hover_attitude_balances_the_cg_offset_without_actuators():
+    # Neutral buoyancy: the only torque at rest is the CG's, OC x (S m a_g); its pitch part
+    # -m g (a_z sin theta + a_x cos theta) vanishes at theta = -atan(a_x / a_z).
+    for p in (P0, P0.replace(a_x=0.1)):
+        t = trim_hover(ag.AirshipModel(p), (2.0, -1.0, 0.5))
+        np.testing.assert_allclose(t.action, 0.0, atol=1e-12)
+        assert t.state[3] == pytest.approx(0.0, abs=1e-12)
+        assert t.state[4] == pytest.approx(-math.atan2(p.a_x, p.a_z), abs=1e-10)
+    # Held at level attitude instead, a_x != 0 is not an equilibrium.
+    t = trim_hover(ag.AirshipModel(P0.replace(a_x=0.1)), (0.0, 0.0, 0.0),
+                   attitude=(0.0, 0.0, 0.0))
+    assert t.residual > 1e-3 and not t.info["equilibrium"]
+
+
 def test_heavy_airship_hovers_on_vectored_thrust_equal_to_its_weight_excess():
     # Airspeed zero: no aerodynamics, so the thrust vector must cancel (m - m_B) g, upwards.
     heavy = ag.AirshipModel(P0.with_heaviness(0.02))

@@ -263,7 +263,6 @@ def _solve(prob: _Problem, starts) -> tuple[np.ndarray | None, str]:
     cons = {"type": "eq", "fun": prob.g, "jac": lambda y: prob.jac(prob.g, y)}
     bounds = list(zip(prob.lo, prob.hi, strict=True))
     notes = []
-    best = None
     for y0 in starts:
         if y0 is None:
             continue
@@ -276,8 +275,6 @@ def _solve(prob: _Problem, starts) -> tuple[np.ndarray | None, str]:
         notes.append(f"SLSQP {res.status} ({res.message}), |g| = {r:.2e}")
         if r < TRIM_TOL:
             return y, "; ".join(notes)
-        if best is None or r < best[1]:
-            best = (y, r)
     return None, "; ".join(notes)
 
 
