@@ -1,0 +1,263 @@
+"""Evaluation of station-keeping policies on named suites: metrics, JSON and markdown tables.
+
+All episodes of a suite run side by side in one :class:`~airship_gym.vector.StationKeepingVectorEnv`
+(sub-environment ``i`` reset with the suite's seed and wind of episode ``i``), the policy acting
+on the whole batch at once. Metrics per episode (``dt`` the control period, ``d`` the distance
+of the CV to the station, ``e_h`` its horizontal and ``e_v`` its vertical part):
+
+- ``twr2``, ``twr5``: time within 2 m / 5 m of the station as a fraction of the full episode
+  length (time after a termination counts as outside); ``*_after30``: the same over t > 30 s;
+- ``rms_horizontal``, ``rms_vertical``, ``p95_horizontal``, ``p95_vertical`` (m), over the
+  steps flown (over t > 30 s for the ``*_after30`` variants);
+- ``thrust_Ns``: the thrust impulse ``sum (T_s + T_p + |T_t|) dt`` (N s), a proxy of the energy
+  spent; ``saturated``: fraction of steps with any actuator command at a bound, per actuator in
+  ``saturated_by_actuator``;
+- ``terminated``: whether the episode ended early; ``return``: the sum of rewards.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from airship_gym.dynamics import ACTION_NAMES
+
+from .suites import EpisodeSpec, make_suite, wind_bins
+
+__all__ = ["run_episodes", "evaluate_policy_on_suite", "summarize", "markdown_comparison",
+           "METRICS"]
+
+#: Summary metrics and their table headings.
+METRICS = {
+    "twr5_after30": "TWR5 after 30 s", "twr2_after30": "TWR2 after 30 s", "twr5": "TWR5",
+    "twr2": "TWR2", "rms_horizontal": "RMS horizontal (m)", "rms_vertical": "RMS vertical (m)",
+    "p95_horizontal": "p95 horizontal (m)", "p95_vertical": "p95 vertical (m)",
+    "rms_horizontal_after30": "RMS horizontal after 30 s (m)",
+    "thrust_Ns": "thrust impulse (N s)", "saturated": "saturated fraction",
+    "termination_rate": "termination rate", "mean_return": "mean return",
+}
+
+
+def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
+                 max_episode_steps: int = 1200, progress: bool = False,
+                 record: bool = False) -> dict[str, Any]:
+    """Run one episode per spec; return per-episode metrics (and trajectories if ``record``).
+
+    Returns a dict with ``episodes`` (list of metric dicts in spec order) and, with ``record``,
+    ``states`` (N, T + 1, 12), ``actions`` (N, T, 7, normalized) and ``alive`` (N, T + 1).
+    """
+    from airship_gym.envs.actions import action_to_physical
+    from airship_gym.vector import StationKeepingVectorEnv
+
+    env_kwargs = dict(env_kwargs or {})
+    n = len(specs)
+    venv = StationKeepingVectorEnv(num_envs=n, max_episode_steps=max_episode_steps,
+                                   **env_kwargs)
+    dt = float(venv.dt)
+    model = venv.template.model
+    low, high = model.action_low, model.action_high
+    station = np.asarray(venv.template.station, dtype=float)
+    winds = np.array([s.wind_ned for s in specs], dtype=float)
+    obs, _ = venv.reset(seed=[s.seed for s in specs], options={"wind_ned": winds})
+    if hasattr(policy, "reset"):
+        policy.reset()
+    T = int(max_episode_steps)
+    alive = np.ones(n, dtype=bool)
+    steps = np.zeros(n, dtype=int)
+    in2 = np.zeros(n)
+    in5 = np.zeros(n)
+    in2_late = np.zeros(n)
+    in5_late = np.zeros(n)
+    EH = np.full((n, T), np.nan)
+    EV = np.full((n, T), np.nan)
+    thrust = np.zeros(n)
+    sat_any = np.zeros(n)
+    sat_each = np.zeros((n, 7))
+    ret = np.zeros(n)
+    terminated = np.zeros(n, dtype=bool)
+    diverged = np.zeros(n, dtype=bool)
+    rec_states = [venv.states] if record else None
+    rec_actions = [] if record else None
+    rec_alive = [alive.copy()] if record else None
+    iterator = range(T)
+    if progress:
+        from tqdm.auto import tqdm
+
+        iterator = tqdm(iterator, desc=f"{getattr(policy, 'name', 'policy')}: {n} episodes",
+                        unit="step", leave=False)
+    n_late_steps = max(1, T - int(round(30.0 / dt)))
+    for k in iterator:
+        a = np.clip(np.asarray(policy.act(obs), dtype=np.float64), -1.0, 1.0)
+        obs, rew, term, trunc, info = venv.step(a)
+        x = venv.states
+        live = alive.copy()
+        u = action_to_physical(a, low, high)
+        err = x[:, :3] - station
+        eh = np.hypot(err[:, 0], err[:, 1])
+        ev = np.abs(err[:, 2])
+        d = np.sqrt(eh**2 + ev**2)
+        is_late = (k + 1) * dt > 30.0 + 1e-9
+        EH[:, k] = np.where(live, eh, np.nan)
+        EV[:, k] = np.where(live, ev, np.nan)
+        in2 += live & (d <= 2.0)
+        in5 += live & (d <= 5.0)
+        if is_late:
+            in2_late += live & (d <= 2.0)
+            in5_late += live & (d <= 5.0)
+        thrust += live * (u[:, 0] + u[:, 1] + np.abs(u[:, 6])) * dt
+        at_bound = np.abs(a) >= 1.0 - 1e-6
+        sat_each += live[:, None] * at_bound
+        sat_any += live & at_bound.any(axis=1)
+        ret += live * rew
+        steps += live
+        ended = live & (term | trunc)
+        terminated |= live & term
+        if "diverged" in info:
+            diverged |= live & np.asarray(info["diverged"], dtype=bool)
+        alive &= ~ended
+        if record:
+            rec_states.append(x)
+            rec_actions.append(a)
+            rec_alive.append(alive.copy())
+        if not alive.any():
+            break
+    venv.close()
+    episodes = []
+    k_late = int(round(30.0 / dt))
+    for i, spec in enumerate(specs):
+        eh_i, ev_i = EH[i, :steps[i]], EV[i, :steps[i]]
+        late_i = EH[i, k_late:steps[i]] if steps[i] > k_late else np.array([np.nan])
+        s = max(1, steps[i])
+        episodes.append({
+            "index": spec.index, "seed": spec.seed, "wind_speed": spec.wind_speed,
+            "wind_bin": spec.wind_bin, "wind_ned": list(spec.wind_ned), "steps": int(steps[i]),
+            "twr2": in2[i] / T, "twr5": in5[i] / T, "twr2_after30": in2_late[i] / n_late_steps,
+            "twr5_after30": in5_late[i] / n_late_steps,
+            "rms_horizontal": float(np.sqrt(np.mean(eh_i**2))),
+            "rms_vertical": float(np.sqrt(np.mean(ev_i**2))),
+            "p95_horizontal": float(np.percentile(eh_i, 95)),
+            "p95_vertical": float(np.percentile(ev_i, 95)),
+            "rms_horizontal_after30": float(np.sqrt(np.mean(late_i**2))),
+            "thrust_Ns": float(thrust[i]), "saturated": float(sat_any[i] / s),
+            "saturated_by_actuator": dict(zip(ACTION_NAMES, (sat_each[i] / s).tolist(),
+                                              strict=True)),
+            "terminated": bool(terminated[i]), "diverged": bool(diverged[i]),
+            "return": float(ret[i]),
+        })
+    out: dict[str, Any] = {"episodes": episodes, "dt": dt}
+    if record:
+        out["states"] = np.stack(rec_states, axis=1)
+        out["actions"] = np.stack(rec_actions, axis=1)
+        out["alive"] = np.stack(rec_alive, axis=1)
+    return out
+
+
+def summarize(episodes: Sequence[dict]) -> dict[str, float]:
+    """Means over episodes of the metrics in :data:`METRICS`."""
+    if not episodes:
+        return {}
+    out = {}
+    for k in METRICS:
+        if k == "termination_rate":
+            out[k] = float(np.mean([e["terminated"] for e in episodes]))
+        elif k == "mean_return":
+            out[k] = float(np.mean([e["return"] for e in episodes]))
+        else:
+            vals = np.array([e[k] for e in episodes], dtype=float)
+            out[k] = float(np.nanmean(vals)) if np.isfinite(vals).any() else float("nan")
+    out["episodes"] = len(episodes)
+    return out
+
+
+def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | None = None,
+                             wind_max: float | None = None, progress: bool = True,
+                             envelope: float | None = None) -> dict[str, Any]:
+    """Evaluate ``policy`` on a named suite; returns a JSON-ready report.
+
+    The report holds ``summary`` (means), ``by_wind_bin`` (summary per bin with its edges in
+    m/s and as a fraction of the holdable envelope) and ``episodes``.
+    """
+    env_kwargs = dict(env_kwargs or {})
+    wmax = float(wind_max if wind_max is not None else env_kwargs.get("wind_max", 5.0))
+    wv = float(env_kwargs.get("wind_vertical_max", 0.5))
+    specs = make_suite(suite, wind_max=wmax, wind_vertical_max=wv)
+    res = run_episodes(policy, specs, env_kwargs=env_kwargs, progress=progress)
+    eps = res["episodes"]
+    n_bins = max(s.wind_bin for s in specs) + 1
+    edges = wind_bins(wmax, n_bins)
+    if envelope is None:
+        envelope = _envelope(env_kwargs)
+    by_bin = []
+    for b in range(n_bins):
+        sel = [e for e in eps if e["wind_bin"] == b]
+        by_bin.append({"bin": b, "wind_low": float(edges[b]), "wind_high": float(edges[b + 1]),
+                       "fraction_of_envelope": [float(edges[b] / envelope),
+                                                float(edges[b + 1] / envelope)],
+                       **summarize(sel)})
+    return {"policy": getattr(policy, "name", "policy"), "suite": suite, "wind_max": wmax,
+            "envelope": float(envelope), "env_kwargs": _jsonable(env_kwargs),
+            "summary": summarize(eps), "by_wind_bin": by_bin, "episodes": eps}
+
+
+def _envelope(env_kwargs: dict) -> float:
+    """Largest holdable headwind of the env's airship (trim), m/s."""
+    from airship_gym import AirshipModel
+
+    params = env_kwargs.get("params")
+    model = AirshipModel(params, formulation=env_kwargs.get("formulation", "kirchhoff"))
+    try:
+        from airship_gym.analysis import max_holdable_wind
+
+        return float(max_holdable_wind(model))
+    except ImportError:  # pragma: no cover - analysis is part of the package
+        from airship_gym.envs.sampling import holdable_wind_bound
+
+        return holdable_wind_bound(model.params)
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (int, float, str, bool, type(None), list, tuple)):
+            out[k] = v
+        else:
+            out[k] = repr(v)
+    return out
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        if not np.isfinite(v):
+            return "-"
+        return f"{v:.3f}" if abs(v) < 100 else f"{v:.0f}"
+    return str(v)
+
+
+def markdown_comparison(reports: Sequence[dict]) -> str:
+    """Side-by-side markdown tables (summary, then TWR5 after 30 s and RMS horizontal error per
+    wind bin) of several reports on the same suite."""
+    if not reports:
+        return ""
+    names = [r["policy"] for r in reports]
+    lines = [f"Suite `{reports[0]['suite']}` ({reports[0]['summary'].get('episodes', 0)} "
+             f"episodes, wind 0-{reports[0]['wind_max']:g} m/s, holdable envelope "
+             f"{reports[0]['envelope']:.1f} m/s)", "",
+             "| metric | " + " | ".join(names) + " |",
+             "|---|" + "---:|" * len(names)]
+    for k, label in METRICS.items():
+        lines.append(f"| {label} | " + " | ".join(_fmt(r["summary"].get(k)) for r in reports)
+                     + " |")
+    lines += ["", "Per wind bin: TWR5 after 30 s / RMS horizontal error (m)", "",
+              "| wind (m/s) | fraction of envelope | " + " | ".join(names) + " |",
+              "|---|---|" + "---:|" * len(names)]
+    for b, row in enumerate(reports[0]["by_wind_bin"]):
+        cells = []
+        for r in reports:
+            s = r["by_wind_bin"][b]
+            cells.append(f"{_fmt(s.get('twr5_after30'))} / {_fmt(s.get('rms_horizontal'))}")
+        f0, f1 = row["fraction_of_envelope"]
+        lines.append(f"| {row['wind_low']:.1f}-{row['wind_high']:.1f} | {f0:.2f}-{f1:.2f} | "
+                     + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,33 @@
+# PPO hyperparameters in rl-zoo3's layout, keyed by environment id.
+#
+# Differences from rl-zoo3: values are plain YAML (mappings, lists, numbers); nothing is
+# eval()'d. `normalize` takes VecNormalize's keyword arguments, `policy_kwargs` takes
+# `activation_fn` by name ("tanh", "relu", "elu"), and `env_kwargs` goes to the environment.
+#
+# Batch sizes are chosen for a 2-core CPU: 32 airships per rollout in one compiled call,
+# 8192 samples per update, minibatches of 2048, 5 epochs: about 30k timesteps/s.
+airship_gym/StationKeeping-v0:
+  n_envs: 32
+  n_timesteps: !!float 2.0e7
+  policy: MlpPolicy
+  n_steps: 256
+  batch_size: 2048
+  n_epochs: 5
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  vf_coef: 0.5
+  max_grad_norm: 0.5
+  normalize:
+    norm_obs: true
+    norm_reward: true
+    clip_obs: 10.0
+  policy_kwargs:
+    net_arch:
+      pi: [128, 128]
+      vf: [128, 128]
+    activation_fn: tanh
+    log_std_init: -1.0
+  env_kwargs: {}

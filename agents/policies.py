@@ -1,0 +1,143 @@
+"""One policy interface for PPO, LQR and trim-hold: ``act(obs) -> action``.
+
+Every policy maps the environment's observation (21,) or a batch (N, 21) to the normalized
+action in [-1, 1] of the same leading shape, deterministically. Policies that keep memory
+implement ``reset()``; the ones here are memoryless.
+"""
+
+from __future__ import annotations
+
+import pickle
+from pathlib import Path
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+__all__ = ["Policy", "PPOPolicy", "ConstantPolicy", "load_policy"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    """What evaluation, rollouts and the closed-loop check need of a controller."""
+
+    name: str
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Normalized action(s) in [-1, 1] for observation(s)."""
+
+
+class PPOPolicy:
+    """A trained SB3 PPO policy with its ``VecNormalize`` observation scaling.
+
+    ``act`` computes what ``model.predict(VecNormalize.normalize_obs(obs),
+    deterministic=True)`` gives: the Gaussian mean of the normalized observation
+    ``clip((obs - mean) / sqrt(var + eps), -clip_obs, clip_obs)``, clipped to [-1, 1].
+    ``torch_mean(obs_norm)`` exposes the differentiable mean for the closed-loop Jacobian.
+
+    Parameters
+    ----------
+    model : stable_baselines3.PPO
+    obs_mean, obs_var : ndarray (21,)
+        Normaliser statistics (``VecNormalize.obs_rms``); ``None`` for no normalisation.
+    clip_obs, epsilon : float
+        ``VecNormalize``'s clipping and epsilon.
+    """
+
+    def __init__(self, model, obs_mean=None, obs_var=None, clip_obs: float = 10.0,
+                 epsilon: float = 1e-8, name: str = "ppo") -> None:
+        import torch
+
+        self.model = model
+        self.name = name
+        self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
+        self.obs_var = None if obs_var is None else np.asarray(obs_var, dtype=np.float64)
+        self.clip_obs = float(clip_obs)
+        self.epsilon = float(epsilon)
+        self._torch = torch
+        self.model.policy.set_training_mode(False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_model(cls, model, vecnormalize=None, name: str = "ppo") -> PPOPolicy:
+        """From a live model and its ``VecNormalize`` (statistics are copied)."""
+        if vecnormalize is None or not getattr(vecnormalize, "norm_obs", False):
+            return cls(model, name=name)
+        rms = vecnormalize.obs_rms
+        return cls(model, rms.mean.copy(), rms.var.copy(), vecnormalize.clip_obs,
+                   vecnormalize.epsilon, name=name)
+
+    @classmethod
+    def load(cls, folder: str | Path, name: str | None = None,
+             model_file: str = "model.zip", stats_file: str = "vecnormalize.pkl") -> PPOPolicy:
+        """From a run folder (or ``agents/pretrained/<name>``) with ``model.zip`` and
+        ``vecnormalize.pkl``."""
+        from stable_baselines3 import PPO
+
+        folder = Path(folder)
+        if not (folder / model_file).exists():
+            raise FileNotFoundError(f"no {model_file} in {folder}")
+        model = PPO.load(folder / model_file, device="cpu")
+        stats = folder / stats_file
+        if stats.exists():
+            with open(stats, "rb") as fh:
+                vn = pickle.load(fh)
+            return cls.from_model(model, vn, name=name or folder.name)
+        return cls(model, name=name or folder.name)
+
+    # ------------------------------------------------------------------ evaluation
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        """The observation as the network sees it (float32)."""
+        obs = np.asarray(obs, dtype=np.float64)
+        if self.obs_mean is None:
+            return obs.astype(np.float32)
+        z = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def torch_mean(self, obs_norm):
+        """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""
+        return self.model.policy.get_distribution(obs_norm).distribution.mean
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        single = obs.ndim == 1
+        z = self._torch.as_tensor(self.normalize(obs.reshape(1, -1) if single else obs))
+        with self._torch.no_grad():
+            a = self.torch_mean(z).cpu().numpy().astype(np.float64)
+        a = np.clip(a, -1.0, 1.0)
+        return a[0] if single else a
+
+
+class ConstantPolicy:
+    """Always the same normalized action (e.g. engines off: ``[-1, -1, 0, 0, 0, 0, 0]``)."""
+
+    def __init__(self, action, name: str = "constant") -> None:
+        self.action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        if self.action.shape != (7,):
+            raise ValueError(f"action must have shape (7,), got {self.action.shape}")
+        self.name = name
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        obs = np.asarray(obs)
+        return self.action.copy() if obs.ndim == 1 else np.tile(self.action, (len(obs), 1))
+
+
+def load_policy(spec: str, wind_max: float = 5.0) -> Policy:
+    """A policy from a short spec: ``"lqr"``, ``"trim-hold"``, ``"pretrained"`` (the shipped
+    PPO policy) or a path to a run folder holding ``model.zip``."""
+    if spec == "lqr":
+        from .lqr import LQRPolicy
+
+        return LQRPolicy.design(wind_max=wind_max)
+    if spec in ("trim-hold", "trim_hold"):
+        from .lqr import TrimHoldPolicy
+
+        return TrimHoldPolicy.design(wind_max=wind_max)
+    if spec == "pretrained":
+        from importlib import resources
+
+        return PPOPolicy.load(Path(str(resources.files("agents").joinpath(
+            "pretrained/ppo_station_keeping"))), name="ppo-pretrained")
+    path = Path(spec)
+    if path.is_dir():
+        return PPOPolicy.load(path, name=path.name)
+    raise ValueError(f"unknown policy {spec!r}: use lqr, trim-hold, pretrained or a run folder")

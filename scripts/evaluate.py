@@ -1,0 +1,66 @@
+"""Evaluate station-keeping policies side by side on a named suite of fixed seeds.
+
+Usage::
+
+    python scripts/evaluate.py --policy pretrained --policy lqr --policy trim-hold
+    python scripts/evaluate.py --policy runs/ppo --suite full --out results/eval_full
+    python scripts/evaluate.py --policy pretrained --formulation paper       # model mismatch
+    python scripts/evaluate.py --policy pretrained --heaviness 0.1 --a-z-scale 1.1
+
+A policy is ``pretrained`` (the shipped PPO agent), ``lqr``, ``trim-hold`` or a run folder.
+Writes ``<out>/<suite>.json`` and ``<out>/<suite>.md`` and prints the markdown table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+from agents.io import atomic_write_json, atomic_write_text
+from agents.policies import load_policy
+from agents.suites import SUITES
+
+
+def env_kwargs_from(args) -> dict:
+    from airship_gym import AirshipParams
+
+    kw = {"formulation": args.formulation, "wind_max": args.wind_max}
+    if args.heaviness or args.a_z_scale != 1.0:
+        p = AirshipParams.as800()
+        p = p.with_heaviness(args.heaviness) if args.heaviness else p
+        kw["params"] = p.replace(a_z=p.a_z * args.a_z_scale)
+    return kw
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", action="append", default=None,
+                    help="pretrained | lqr | trim-hold | run folder (repeatable)")
+    ap.add_argument("--suite", default="small", choices=sorted(SUITES))
+    ap.add_argument("--formulation", default="kirchhoff", choices=["kirchhoff", "paper"])
+    ap.add_argument("--heaviness", type=float, default=0.0, help="(m - m_B) / m_B of the airship")
+    ap.add_argument("--a-z-scale", type=float, default=1.0, help="factor on the CG offset a_z")
+    ap.add_argument("--wind-max", type=float, default=5.0)
+    ap.add_argument("--out", default="results/eval")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    specs = args.policy or ["pretrained", "lqr", "trim-hold"]
+    kw = env_kwargs_from(args)
+    reports = []
+    for spec in specs:
+        policy = load_policy(spec, wind_max=args.wind_max)
+        reports.append(evaluate_policy_on_suite(policy, args.suite, env_kwargs=kw,
+                                                progress=not args.no_progress))
+    table = markdown_comparison(reports)
+    tag = args.suite if args.formulation == "kirchhoff" and "params" not in kw else (
+        f"{args.suite}_{args.formulation}_h{args.heaviness:g}_az{args.a_z_scale:g}")
+    atomic_write_json(f"{args.out}/{tag}.json", reports)
+    atomic_write_text(f"{args.out}/{tag}.md", table)
+    print(table)
+    print(f"written: {args.out}/{tag}.json, {args.out}/{tag}.md")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,80 @@
+"""The main job on its defaults: train a short PPO run, evaluate it next to the shipped policy
+and LQR, and run the closed-loop pole check.
+
+Usage::
+
+    python scripts/quickstart.py                       # about 1M timesteps, small suite
+    python scripts/quickstart.py --timesteps 3e6 --suite full
+
+Writes into ``--out`` (default ``results/quickstart``): the run folder ``run/``, the
+evaluation ``evaluation.json`` / ``evaluation.md``, and ``closed_loop.json`` / ``.md`` /
+``pole_map.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from agents.closed_loop import check_policy, default_sweep, plot_pole_maps, summary_table
+from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+from agents.io import atomic_write_json, atomic_write_text
+from agents.policies import PPOPolicy, load_policy
+from agents.suites import SUITES
+from agents.train_lib import load_hyperparams, train
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--timesteps", type=float, default=1e6)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--suite", default="small", choices=sorted(SUITES))
+    ap.add_argument("--sweep-step", type=float, default=2.5, help="closed-loop wind step, m/s")
+    ap.add_argument("--out", default="results/quickstart")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+
+    print(f"[1/3] training PPO for {args.timesteps:,.0f} timesteps ...")
+    res = train(out / "run", load_hyperparams(), seed=args.seed,
+                total_timesteps=int(args.timesteps), eval_every=None, progress_bar=True,
+                command=" ".join(["scripts/quickstart.py", *sys.argv[1:]]))
+    print(f"      {res.timesteps:,} timesteps in {res.wall_seconds:.0f} s "
+          f"({res.timesteps_per_second:,.0f} timesteps/s)")
+
+    print(f"[2/3] evaluating on the '{args.suite}' suite ...")
+    short = PPOPolicy.load(out / "run", name="ppo-short-run")
+    policies = [short]
+    try:
+        policies.append(load_policy("pretrained"))
+    except FileNotFoundError:
+        print("      (no shipped policy found: skipping it)")
+    lqr = load_policy("lqr")
+    policies.append(lqr)
+    reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
+    table = markdown_comparison(reports)
+    atomic_write_json(out / "evaluation.json", reports)
+    atomic_write_text(out / "evaluation.md", table)
+    print(table)
+
+    print("[3/3] closed-loop pole check ...")
+    cases = default_sweep(5.0, args.sweep_step)
+    summaries = {}
+    for p in policies[:-1]:
+        rep = check_policy(p, cases, lqr=lqr, settle_seconds=200.0, progress=True)
+        stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
+        atomic_write_text(out / f"{stem}.json", json.dumps(rep, indent=1, default=float))
+        atomic_write_text(out / f"{stem}.md", summary_table(rep))
+        plot_pole_maps(rep, out / f"{stem}_pole_map.png")
+        summaries[p.name] = rep["summary"]
+        print(f"\n{p.name}:")
+        print(summary_table(rep))
+    print(f"done in {time.perf_counter() - t0:.0f} s; results in {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,233 @@
+"""Agents: suites, the LQR baseline, evaluation, the closed-loop check, training and resume."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.closed_loop import ClosedLoop, WindCase, check_policy, default_sweep
+from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+from agents.lqr import (
+    LQRPolicy,
+    decode_observation,
+    physical_to_virtual,
+    virtual_to_physical,
+)
+from agents.policies import ConstantPolicy
+from agents.suites import SUITES, make_suite
+from airship_gym import AirshipModel
+from airship_gym.dynamics import core
+from airship_gym.envs.observation import observe64
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def lqr():
+    return LQRPolicy.design(wind_max=5.0)
+
+
+# ----------------------------------------------------------------------------- suites
+def test_suites_are_fixed_and_stratified_by_wind_speed():
+    for name, (n, bins, _) in SUITES.items():
+        specs = make_suite(name)
+        assert len(specs) == n
+        assert specs == make_suite(name)
+        per_bin = np.bincount([s.wind_bin for s in specs])
+        assert per_bin.tolist() == [n // bins] * bins
+        for s in specs:
+            lo, hi = s.wind_bin * 1.0, (s.wind_bin + 1) * 1.0
+            assert lo <= s.wind_speed <= hi
+            assert math.hypot(*s.wind_ned[:2]) == pytest.approx(s.wind_speed)
+            assert abs(s.wind_ned[2]) <= 0.5
+    with pytest.raises(ValueError, match="unknown suite"):
+        make_suite("huge")
+
+
+# ----------------------------------------------------------------------------- LQR
+def test_wind_estimate_from_air_data_is_exact_in_heading_axes():
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        x = np.zeros(12)
+        x[:3] = rng.normal(size=3) * 5
+        x[3:6] = rng.uniform(-0.5, 0.5, 3) * [1, 1, 6]
+        x[6:] = rng.normal(size=6) * [2, 2, 2, 0.1, 0.1, 0.1]
+        wind = rng.normal(size=3) * 3
+        d = decode_observation(observe64(x, (0, 0, 0), wind))
+        c, s = math.cos(x[5]), math.sin(x[5])
+        expected = [c * wind[0] + s * wind[1], -s * wind[0] + c * wind[1], wind[2]]
+        np.testing.assert_allclose(d["wind_h"][0], expected, atol=1e-9)
+        S = np.array(core.dcm_ned_to_body(*x[3:6])).reshape(3, 3)
+        np.testing.assert_allclose(d["airspeed"][0], x[6:9] - S @ wind, atol=1e-9)
+
+
+def test_virtual_inputs_round_trip_and_never_push_backwards():
+    u = np.array([3.0, 3.0, 0.4, 0.1, -0.2, 0.05, 1.5])
+    np.testing.assert_allclose(virtual_to_physical(physical_to_virtual(u)), u, atol=1e-12)
+    back = virtual_to_physical(np.array([-5.0, -2.0, 0, 0, 0, 0]))
+    assert back[2] == pytest.approx(math.pi / 2)  # only the upward part remains
+    assert back[0] + back[1] == pytest.approx(2.0)
+
+
+def test_lqr_closed_loop_is_stable_at_every_scheduled_headwind(lqr):
+    sch = lqr.schedule
+    for i, s in enumerate(sch.speeds):
+        ev, vec = np.linalg.eig(sch.A[i] - sch.B[i] @ sch.K[i])
+        if s == 0.0:
+            # calm air, engines off at trim: the tail motor is the only lateral actuator and
+            # it also yaws, so at a fixed heading the sideways position is not controllable
+            neutral = np.abs(ev) < 1e-6
+            assert neutral.sum() == 2 and np.max(ev.real) < 1e-6
+            assert np.all(np.abs(vec[1, neutral]) > 0.99)  # along E (sideways)
+        else:
+            assert np.max(ev.real) < -0.01, s
+
+
+def test_lqr_holds_station_in_a_steady_headwind(lqr):
+    """Nonlinear loop from the trim, 3 m/s: it stays at the station (offset << 1 m)."""
+    model = AirshipModel()
+    loop = ClosedLoop(lqr, model, (-3.0, 0.0, 0.0))
+    sch = lqr.schedule
+    i = int(np.argmin(np.abs(sch.speeds - 3.0)))
+    a0 = lqr.act(observe64(sch.x_trim[i], (0, 0, 0), (-3.0, 0, 0)))
+    traj = loop.simulate(np.concatenate([sch.x_trim[i] + [2, -1, 0.5, 0, 0, 0.2, 0, 0, 0, 0,
+                                                              0, 0], a0]), 600)
+    assert np.linalg.norm(traj[-1, :3]) < 0.2
+    assert np.max(np.abs(np.degrees(traj[:, 3:5]))) < 20
+
+
+# ----------------------------------------------------------------------------- evaluation
+def test_evaluation_of_a_suite_is_deterministic(lqr):
+    a = evaluate_policy_on_suite(lqr, "smoke", progress=False, envelope=14.8)
+    b = evaluate_policy_on_suite(lqr, "smoke", progress=False, envelope=14.8)
+    assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+    table = markdown_comparison([a, b])
+    assert "TWR5 after 30 s" in table and table.count("\n") > 15
+
+
+def test_engines_off_drifts_away_and_scores_nothing():
+    off = ConstantPolicy([-1, -1, 0, 0, 0, 0, 0], name="off")
+    r = evaluate_policy_on_suite(off, "smoke", progress=False, envelope=14.8)
+    s = r["summary"]
+    assert s["thrust_Ns"] == 0.0
+    assert s["saturated"] == 1.0  # engines on their lower bound all the time
+    # in 1-5 m/s of wind the airship is carried out of the 50 m sphere
+    high = [e for e in r["episodes"] if e["wind_speed"] > 1.0]
+    assert all(e["terminated"] for e in high)
+    assert all(e["twr5_after30"] == 0.0 for e in high)
+
+
+def test_metrics_match_a_hand_computed_episode():
+    """Hovering at the station in calm air: within 2 m the whole time, no error."""
+    from agents.eval_lib import run_episodes
+    from agents.suites import EpisodeSpec
+
+    off = ConstantPolicy([-1, -1, 0, 0, 0, 0, 0])
+    spec = EpisodeSpec(index=0, seed=0, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)
+    ep = run_episodes(off, [spec], env_kwargs={"offset_horizontal": 0.0,
+                                               "offset_vertical": 0.0,
+                                               "drift_probability": 0.0},
+                      max_episode_steps=400)["episodes"][0]
+    assert ep["twr2"] == ep["twr5"] == ep["twr2_after30"] == 1.0
+    assert ep["rms_horizontal"] == ep["rms_vertical"] == 0.0
+    assert not ep["terminated"] and ep["steps"] == 400
+
+
+# ----------------------------------------------------------------------------- closed loop
+def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
+    rep = check_policy(lqr, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))],
+                       settle_seconds=100)
+    e = rep["cases"][0]["policy"]
+    assert e["status"] == "pass"
+    assert e["residual"] < 1e-8
+    assert e["linearization_rms_error"] < 0.05
+    assert e["max_real"] < 0
+    assert rep["cases"][0]["open_loop"]["trim_saturated"] == []
+
+
+def test_closed_loop_is_the_same_for_every_wind_direction(lqr):
+    """The observation is yaw-symmetric: rotating the wind rotates the equilibrium only."""
+    cases = [c for c in default_sweep(4.0, 4.0) if c.speed > 0]
+    rep = check_policy(lqr, cases, settle_seconds=100)
+    poles = [np.sort_complex(np.array([complex(*p) for p in e["policy"]["poles"]]))
+             for e in rep["cases"]]
+    for p in poles[1:]:
+        np.testing.assert_allclose(p, poles[0], atol=1e-5)
+
+
+def test_calm_air_reports_saturation_and_the_heading_symmetry(lqr):
+    rep = check_policy(lqr, [WindCase(0.0, "calm", (0.0, 0.0, 0.0))], settle_seconds=50)
+    e = rep["cases"][0]["policy"]
+    assert e["status"] == "saturated"
+    assert "thrust_starboard" in e["saturated"]
+    assert e["symmetry_poles"] == 1
+
+
+# ----------------------------------------------------------------------------- training
+TINY = ["--set", "n_envs=4", "--set", "n_steps=64", "--set", "batch_size=64",
+        "--set", "n_epochs=2", "--checkpoint-every", "512", "--eval-every", "0",
+        "--no-progress"]
+
+
+def _train_cmd(run_dir, timesteps):
+    return [sys.executable, str(ROOT / "scripts" / "train.py"), "--run-dir", str(run_dir),
+            "--timesteps", str(timesteps), *TINY]
+
+
+def test_training_resumes_after_being_killed(tmp_path):
+    run = tmp_path / "run"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen(_train_cmd(run, 20000), env=env, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    latest = run / "checkpoints" / "latest.json"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (latest.exists()
+                                          and json.loads(latest.read_text())["timesteps"]
+                                          >= 1024):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    saved = json.loads(latest.read_text())["timesteps"]
+    assert 1024 <= saved < 20000
+    assert not (run / "model.zip").exists()
+    out = subprocess.run(_train_cmd(run, 20000) + ["--resume"], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert metrics["timesteps"] == 20224  # 20000 rounded up to whole rollouts of 256
+    assert metrics["segments"][0]["from"] == saved
+    assert (run / "model.zip").exists() and (run / "vecnormalize.pkl").exists()
+    for name in ("config.yml", "command.txt", "git_revision.txt"):
+        assert (run / name).read_text().strip()
+
+
+def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
+    from agents.policies import PPOPolicy
+    from agents.train_lib import load_hyperparams, train
+
+    hp = load_hyperparams(overrides={"n_envs": 4, "n_steps": 64, "batch_size": 128,
+                                     "n_epochs": 2})
+    res = train(tmp_path / "run", hp, seed=1, total_timesteps=2048, checkpoint_every=1024,
+                eval_every=1024, progress_bar=False, command="test")
+    assert res.timesteps == 2048
+    assert len(res.evaluations) == 2  # smoke suite at 1024 and 2048 steps
+    pol = PPOPolicy.load(tmp_path / "run")
+    obs = np.zeros((3, 21), dtype=np.float32)
+    # act() is SB3's deterministic prediction on the normalized observation
+    expect, _ = pol.model.predict(pol.normalize(obs), deterministic=True)
+    np.testing.assert_allclose(pol.act(obs), expect, atol=1e-6)
+    rep = evaluate_policy_on_suite(pol, "smoke", progress=False, envelope=14.8)
+    assert rep["summary"]["episodes"] == 10
+    cl = check_policy(pol, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))], settle_seconds=30)
+    e = cl["cases"][0]["policy"]
+    assert e["status"] in ("pass", "fail", "saturated")
+    assert len(e["poles"]) == 19
