@@ -22,7 +22,8 @@ mean of the ``VecNormalize``-scaled observation, clipped to [-1, 1]). The check
 4. verifies the linearization against a small perturbation simulated on the nonlinear loop.
 
 Pass: every closed-loop pole has ``Re s < 0``, except the heading symmetry of calm air (an
-eigenvalue ``mu = 1`` along psi, reported as a symmetry); the closed-loop pitch and roll
+eigenvalue ``mu = 1`` along the rotation of the whole scene about the station, heading and
+position offset together; reported as a symmetry); the closed-loop pitch and roll
 modes are better damped than the open-loop pendulums; the open-loop neutral modes (position,
 heading) are then stable too. Where an actuator sits on a bound at ``z*`` (a clipped action,
 engines off) the loop is not differentiable and the linearization says nothing: such winds
@@ -317,14 +318,27 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
             "eigvecs": vecs}
 
 
-def _verdict(case: WindCase, cl: dict, ol: dict, sym_tol: float = 1e-6) -> dict[str, Any]:
+def _rotation_generator(z: np.ndarray, station) -> np.ndarray:
+    """Tangent of turning the whole scene about the vertical through the station: position
+    ``(N, E) -> (-(E - E_s), N - N_s)``, heading ``+1``; body-axis quantities and the action
+    memory do not change. In calm air this is an exact neutral direction of the loop."""
+    g = np.zeros(19)
+    g[0] = -(z[1] - station[1])
+    g[1] = z[0] - station[0]
+    g[5] = 1.0
+    return g / np.linalg.norm(g)
+
+
+def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
+             sym_tol: float = 1e-6) -> dict[str, Any]:
     s, mu, vecs = cl["s"], cl["mu"], cl["eigvecs"]
     symmetric = []
     unstable = []
+    g = _rotation_generator(cl["z"], station)
     for k in range(len(mu)):
         if abs(mu[k] - 1.0) < sym_tol and case.speed == 0.0:
-            v = np.abs(vecs[:12, k])
-            if v[5] >= 0.99 * np.linalg.norm(vecs[:, k]):
+            v = vecs[:, k] / np.linalg.norm(vecs[:, k])
+            if abs(np.vdot(g, v)) >= 0.99:
                 symmetric.append(k)
                 continue
         if not (s[k].real < 0):
@@ -350,7 +364,8 @@ def _verdict(case: WindCase, cl: dict, ol: dict, sym_tol: float = 1e-6) -> dict[
         reasons.append("actuator(s) on a bound at the equilibrium: "
                        + ", ".join(cl["saturated"]) + " (the linearization says nothing)")
     if symmetric:
-        reasons.append("heading symmetry of calm air: one pole at s = 0 along psi")
+        reasons.append("heading symmetry of calm air: one pole at s = 0 (turning the scene "
+                       "about the station)")
     return {"status": status, "max_real": float(max_real), "min_zeta": float(min_zeta),
             "symmetry_poles": len(symmetric), "reasons": reasons}
 
