@@ -50,6 +50,11 @@ from airship_gym.simulator import substeps_for
 
 __all__ = ["ClosedLoop", "WindCase", "default_sweep", "check_policy", "discrete_poles_to_s"]
 
+#: A saturated command whose unclipped value lies less than this beyond the bound (normalized
+#: units) is "at the edge": the loop is not differentiable there.
+EDGE = 0.01
+#: Residual norm above which the loop is taken to have no equilibrium (it keeps moving).
+NO_EQUILIBRIUM = 1e-5
 #: Directions of the sweep: the wind blows *from* this bearing relative to the initial
 #: heading (north). The observation is yaw-symmetric, so all directions should agree.
 DIRECTIONS = {"headwind": 0.0, "quartering": 45.0, "crosswind": 90.0}
@@ -164,6 +169,8 @@ class ClosedLoop:
         traj = self.simulate(z0, steps)
         z_settled = traj[-1]
         drift = float(np.max(np.abs(traj[-11, :12] - z_settled[:12])))
+        tail = traj[-min(len(traj), int(round(100.0 / self.dt))):, :3]
+        amplitude = float(np.max(np.linalg.norm(tail - tail.mean(axis=0), axis=1)))
         sol = least_squares(self.residual, z_settled, method="lm", xtol=1e-14, ftol=1e-14,
                             gtol=1e-14, max_nfev=4000)
         z = sol.x
@@ -171,9 +178,9 @@ class ClosedLoop:
         res_settled = float(np.linalg.norm(self.residual(z_settled)))
         if res_polished > res_settled:  # keep the better point
             z, res_polished = z_settled, res_settled
+        offset = float(np.linalg.norm(z[:3] - self.station))
         return {"z": z, "residual": res_polished, "residual_settled": res_settled,
-                "drift_last_second": drift, "offset": float(np.linalg.norm(z[:3]
-                                                                            - self.station)),
+                "drift_last_second": drift, "settle_amplitude": amplitude, "offset": offset,
                 "diverged": not np.all(np.isfinite(traj))}
 
     # ------------------------------------------------------------------ linearization
@@ -210,6 +217,13 @@ class ClosedLoop:
             a_raw = self._pi_raw(o)
         J[np.abs(a_raw) >= 1.0, :] = 0.0  # clipped outputs do not move
         return J
+
+    def raw_action(self, o) -> np.ndarray | None:
+        """The policy's command before clipping to [-1, 1] (None if it cannot tell)."""
+        p = self.policy
+        if hasattr(p, "act_unclipped"):
+            return np.asarray(p.act_unclipped(o.astype(np.float32)), dtype=np.float64)
+        return None
 
     def _pi_raw(self, o):
         return np.asarray(self.policy.act(o), dtype=np.float64)
@@ -294,7 +308,12 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
     s = discrete_poles_to_s(mu, loop.dt)
     x, a = z[:12], z[12:]
     o = loop.obs(x, a)
+    raw = loop.raw_action(o)
     saturated = [ACTION_NAMES[i] for i in range(7) if abs(a[i]) >= 1.0 - 1e-6]
+    # On a bound with margin, the clip is locally constant and the loop smooth; at the edge
+    # (raw command within EDGE of the bound, or unknown) it is not differentiable.
+    edge = [ACTION_NAMES[i] for i in range(7) if abs(a[i]) >= 1.0 - 1e-6
+            and (raw is None or abs(raw[i]) - 1.0 < EDGE)]
     clipped_obs = []
     p = loop.policy
     if getattr(p, "obs_mean", None) is not None:
@@ -314,6 +333,8 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
                 / max(1e-12, np.sqrt(np.mean(lin[:, :12] ** 2))))
     return {"z": z, "equilibrium": {k: v for k, v in eq.items() if k != "z"},
             "mu": mu, "s": s, "modes": _mode_rows(s, vecs), "saturated": saturated,
+            "saturated_at_edge": edge,
+            "raw_action": None if raw is None else raw.tolist(),
             "clipped_observations": clipped_obs, "linearization_rms_error": err,
             "eigvecs": vecs}
 
@@ -359,10 +380,19 @@ def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
             ok = False
             reasons.append(f"{dof} damping {z_cl:.3f} not above open loop {z_ol:.3f}")
     status = "pass" if ok else "fail"
-    if cl["saturated"]:
+    held = [n for n in cl["saturated"] if n not in cl["saturated_at_edge"]]
+    if held:
+        reasons.append("held on a bound with margin (locally constant, the linearization "
+                       "holds): " + ", ".join(held))
+    if cl["saturated_at_edge"]:
         status = "saturated"
-        reasons.append("actuator(s) on a bound at the equilibrium: "
-                       + ", ".join(cl["saturated"]) + " (the linearization says nothing)")
+        reasons.append("actuator(s) at the edge of a bound at the equilibrium: "
+                       + ", ".join(cl["saturated_at_edge"]) + " (the linearization says nothing)")
+    if cl["equilibrium"]["residual"] > NO_EQUILIBRIUM:
+        status = "no equilibrium"
+        reasons.append(f"the loop does not settle: residual {cl['equilibrium']['residual']:.1e}"
+                       f", still moving {cl['equilibrium']['settle_amplitude']:.2f} m about its "
+                       "mean over the last 100 s")
     if symmetric:
         reasons.append("heading symmetry of calm air: one pole at s = 0 (turning the scene "
                        "about the station)")
@@ -407,6 +437,8 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
                            "equilibrium_state": cl["z"][:12].tolist(),
                            "equilibrium_action": cl["z"][12:].tolist(),
                            **cl["equilibrium"], "saturated": cl["saturated"],
+                           "saturated_at_edge": cl["saturated_at_edge"],
+                           "raw_action": cl["raw_action"],
                            "clipped_observations": cl["clipped_observations"],
                            "linearization_rms_error": cl["linearization_rms_error"], **v}
         out.append(entry)
@@ -414,7 +446,8 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
     return {"policy": getattr(policy, "name", "policy"), "dt": dt, "cases": out,
             "state_names": list(STATE_NAMES), "summary": {
                 "passed": statuses.count("pass"), "failed": statuses.count("fail"),
-                "saturated": statuses.count("saturated"), "winds": len(out),
+                "saturated": statuses.count("saturated"),
+                "no_equilibrium": statuses.count("no equilibrium"), "winds": len(out),
                 "all_pass": all(s in ("pass", "saturated") for s in statuses)
                 and statuses.count("pass") > 0}}
 
@@ -439,43 +472,54 @@ def summary_table(report: dict) -> str:
             f"{'; '.join(p['reasons']) or '-'} |")
     s = report["summary"]
     lines.append("")
-    lines.append(f"{s['passed']} pass, {s['failed']} fail, {s['saturated']} saturated of "
-                 f"{s['winds']} winds.")
+    lines.append(f"{s['passed']} pass, {s['failed']} fail, {s['saturated']} saturated, "
+                 f"{s.get('no_equilibrium', 0)} without equilibrium, of {s['winds']} winds.")
     return "\n".join(lines) + "\n"
 
 
-def plot_pole_maps(report: dict, path) -> None:
-    """One panel per direction: open loop, policy and LQR closed-loop poles, coloured by wind."""
+def plot_pole_maps(report: dict, path, window=(-2.0, 0.8, 3.2)) -> None:
+    """Pole maps: one row per wind direction, columns open loop / policy / LQR, markers
+    coloured by wind speed (calm air in every row). Upper half plane, zoomed to
+    ``Re s in [window[0], window[1]]``, ``Im s <= window[2]``; poles outside are counted."""
     from airship_gym.plotting import atomic_savefig, pyplot
 
     plt = pyplot()
     dirs = []
     for e in report["cases"]:
-        if e["direction"] not in dirs:
+        if e["direction"] not in dirs and e["direction"] != "calm":
             dirs.append(e["direction"])
-    dirs = [d for d in dirs if d != "calm"] or ["calm"]
-    fig, axes = plt.subplots(1, len(dirs), figsize=(5.2 * len(dirs), 4.6), squeeze=False)
-    speeds = [e["speed"] for e in report["cases"]]
-    vmax = max(speeds) if speeds else 1.0
+    dirs = dirs or ["calm"]
+    sets = [("open_loop", "open loop (trim)"), ("policy", report.get("policy", "policy")),
+            ("lqr", "LQR")]
+    sets = [s for s in sets if any(s[0] in e for e in report["cases"])]
+    fig, axes = plt.subplots(len(dirs), len(sets), figsize=(4.3 * len(sets), 3.3 * len(dirs)),
+                             squeeze=False, sharex=True, sharey=True)
+    vmax = max([e["speed"] for e in report["cases"]] + [1e-9])
     cmap = plt.get_cmap("viridis")
-    for ax, d in zip(axes[0], dirs, strict=True):
-        for e in report["cases"]:
-            if e["direction"] not in (d, "calm"):
-                continue
-            c = cmap(e["speed"] / max(vmax, 1e-9))
-            for key, marker, size in (("open_loop", "x", 30), ("policy", "o", 18),
-                                      ("lqr", "^", 18)):
-                if key not in e:
+    lo, hi, top = window
+    for r, d in enumerate(dirs):
+        for c, (key, title) in enumerate(sets):
+            ax = axes[r, c]
+            hidden = 0
+            for e in report["cases"]:
+                if e["direction"] not in (d, "calm") or key not in e:
                     continue
                 P = np.array(e[key]["poles"])
-                P = P[P[:, 0] > -5]
-                ax.scatter(P[:, 0], P[:, 1], marker=marker, s=size, color=c,
-                           facecolors="none" if marker != "x" else None, linewidths=1.0)
-        ax.axvline(0, color="k", lw=0.6)
-        ax.set(xlabel="Re s (1/s)", ylabel="Im s (rad/s)", title=f"{d}: x open loop, "
-               "o policy, ^ LQR")
-        ax.grid(alpha=0.3)
+                inside = (P[:, 0] >= lo) & (P[:, 0] <= hi) & (P[:, 1] >= -1e-9) & (P[:, 1] <= top)
+                hidden += int(np.sum((P[:, 1] >= -1e-9) & ~inside))
+                ax.scatter(P[inside, 0], P[inside, 1], s=22, color=cmap(e["speed"] / vmax),
+                           marker="x" if key == "open_loop" else "o", linewidths=1.2)
+            ax.axvline(0, color="k", lw=0.7)
+            ax.set_xlim(lo, hi)
+            ax.set_ylim(-0.1, top)
+            ax.grid(alpha=0.3)
+            ax.set_title(f"{title}, {d}" + (f" [{hidden} off view]" if hidden else ""),
+                         fontsize=9)
+            if r == len(dirs) - 1:
+                ax.set_xlabel("Re s (1/s)")
+            if c == 0:
+                ax.set_ylabel("Im s (rad/s)")
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(0, vmax))
-    fig.colorbar(sm, ax=axes[0].tolist(), label="wind speed (m/s)")
+    fig.colorbar(sm, ax=axes.ravel().tolist(), label="wind speed (m/s)", shrink=0.8)
     atomic_savefig(fig, path)
     plt.close(fig)

@@ -97,14 +97,17 @@ class PPOPolicy:
         """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""
         return self.model.policy.get_distribution(obs_norm).distribution.mean
 
-    def act(self, obs: np.ndarray) -> np.ndarray:
+    def act_unclipped(self, obs: np.ndarray) -> np.ndarray:
+        """The Gaussian mean before clipping to [-1, 1]."""
         obs = np.asarray(obs)
         single = obs.ndim == 1
         z = self._torch.as_tensor(self.normalize(obs.reshape(1, -1) if single else obs))
         with self._torch.no_grad():
             a = self.torch_mean(z).cpu().numpy().astype(np.float64)
-        a = np.clip(a, -1.0, 1.0)
         return a[0] if single else a
+
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip(self.act_unclipped(obs), -1.0, 1.0)
 
 
 class ConstantPolicy:

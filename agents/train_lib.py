@@ -75,9 +75,34 @@ def _validate(hp: dict[str, Any]) -> None:
     if (int(hp["n_envs"]) * int(hp["n_steps"])) % int(hp["batch_size"]):
         raise ValueError("batch_size must divide n_envs * n_steps "
                          f"({hp['n_envs']} * {hp['n_steps']})")
+    for key in ("learning_rate", "clip_range"):
+        if key in hp:
+            _schedule(hp[key])
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
+
+
+def _schedule(value):
+    """rl-zoo3's ``lin_<x>``: linear decay from ``x`` to 0 over training; numbers pass."""
+    if isinstance(value, str):
+        if not value.startswith("lin_"):
+            raise ValueError(f"schedule must be a number or 'lin_<number>', got {value!r}")
+        try:
+            start = float(value[4:])
+        except ValueError:
+            raise ValueError(f"schedule must be a number or 'lin_<number>', got {value!r}") \
+                from None
+        return lambda progress_remaining: progress_remaining * start
+    return float(value)
+
+
+def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
+    kwargs = {k: v for k, v in hp.items() if k not in _NON_PPO}
+    for key in ("learning_rate", "clip_range"):
+        if key in kwargs:
+            kwargs[key] = _schedule(kwargs[key])
+    return kwargs
 
 
 def _policy_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
@@ -274,7 +299,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
         resumed_from = int(model.num_timesteps)
     else:
         venv = make_training_env(hp, seed)
-        kwargs = {k: v for k, v in hp.items() if k not in _NON_PPO}
+        kwargs = _ppo_kwargs(hp)
         model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu",
                     policy_kwargs=_policy_kwargs(hp), tensorboard_log=str(run_dir / "tb"),
                     verbose=verbose, **kwargs)

@@ -32,6 +32,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 repeats instead of 7")
     ap.add_argument("--json", help="also write the figures to this JSON file")
+    ap.add_argument("--no-training", action="store_true", help="skip the PPO throughput runs")
     args = ap.parse_args(argv)
     rep = 3 if args.quick else 7
 
@@ -58,6 +59,17 @@ def main(argv=None) -> int:
         for row in EB.benchmark_rows(pend, repeats=rep):
             rows.append(row)
 
+    train_rows = []
+    if not args.no_training:
+        from agents import benchmarks as AB
+
+        base = AB.bench_ppo_pendulum_default()
+        ours = AB.bench_ppo_station_keeping()
+        train_rows = [("SB3 PPO, default settings, Pendulum-v1, 1 env (baseline)", base, None),
+                      ("PPO, agents/hyperparams/ppo.yml, StationKeeping-v0 batched "
+                       f"(env: {100 * ours['env_share']:.0f} % of wall time)", ours["fps"],
+                       ours["fps"] / base)]
+
     print(f"airship_gym benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
           f"numba {numba.__version__}, {os.cpu_count()} CPUs, "
           f"{numba.config.NUMBA_NUM_THREADS} numba threads; median of {rep} runs\n")
@@ -66,8 +78,15 @@ def main(argv=None) -> int:
     for group, what, rate, ratio in rows:
         ratio_s = "1.00x (baseline)" if ratio is None else f"{ratio:.2f}x"
         print(f"| {group} | {what} | {_fmt(rate)} | {ratio_s} |")
+    if train_rows:
+        print("\n| training | timesteps/s | vs SB3 defaults on Pendulum-v1 |")
+        print("|---|---:|---:|")
+        for what, rate, ratio in train_rows:
+            ratio_s = "1.00x (baseline)" if ratio is None else f"{ratio:.2f}x"
+            print(f"| {what} | {_fmt(rate)} | {ratio_s} |")
+        rows += [("training", w, r, q) for w, r, q in train_rows]
     if args.json:
-        payload = [{"group": g, "what": w, "rate": r, "ratio_to_pendulum": q}
+        payload = [{"group": g, "what": w, "rate": r, "ratio_to_baseline": q}
                    for g, w, r, q in rows]
         d = os.path.dirname(os.path.abspath(args.json))
         os.makedirs(d, exist_ok=True)

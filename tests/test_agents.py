@@ -229,5 +229,5 @@ def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
     assert rep["summary"]["episodes"] == 10
     cl = check_policy(pol, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))], settle_seconds=30)
     e = cl["cases"][0]["policy"]
-    assert e["status"] in ("pass", "fail", "saturated")
+    assert e["status"] in ("pass", "fail", "saturated", "no equilibrium")
     assert len(e["poles"]) == 19

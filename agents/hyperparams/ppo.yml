@@ -1,11 +1,13 @@
 # PPO hyperparameters in rl-zoo3's layout, keyed by environment id.
 #
-# Differences from rl-zoo3: values are plain YAML (mappings, lists, numbers); nothing is
-# eval()'d. `normalize` takes VecNormalize's keyword arguments, `policy_kwargs` takes
-# `activation_fn` by name ("tanh", "relu", "elu"), and `env_kwargs` goes to the environment.
+# Differences from rl-zoo3: values are plain YAML (mappings, lists, numbers) and nothing is
+# eval()'d; `lin_<x>` is rl-zoo3's linear schedule, parsed. `normalize` takes VecNormalize's
+# keyword arguments, `policy_kwargs` takes `activation_fn` by name ("tanh", "relu", "elu",
+# "leaky_relu"), and `env_kwargs` goes to the environment.
 #
 # Batch sizes are chosen for a 2-core CPU: 32 airships per rollout in one compiled call,
-# 8192 samples per update, minibatches of 2048, 5 epochs: about 30k timesteps/s.
+# 8192 samples per update, minibatches of 2048, 5 epochs: about 22k timesteps/s here
+# (SB3's defaults on Pendulum-v1: about 1.9k).
 airship_gym/StationKeeping-v0:
   n_envs: 32
   n_timesteps: !!float 2.0e7

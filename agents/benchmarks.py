@@ -1,0 +1,54 @@
+"""Training throughput: SB3 PPO with its defaults on Pendulum-v1 (the baseline) against PPO with
+the packaged station-keeping hyperparameters on the batched environment, in the same process."""
+
+from __future__ import annotations
+
+import time
+
+__all__ = ["bench_ppo_pendulum_default", "bench_ppo_station_keeping"]
+
+
+def bench_ppo_pendulum_default(timesteps: int = 16384, seed: int = 0,
+                               torch_threads: int = 1) -> float:
+    """Timesteps/s of ``PPO("MlpPolicy", "Pendulum-v1")`` with SB3's defaults (1 env)."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(torch_threads)
+    model = PPO("MlpPolicy", "Pendulum-v1", seed=seed, device="cpu")
+    t0 = time.perf_counter()
+    model.learn(timesteps)
+    return model.num_timesteps / (time.perf_counter() - t0)
+
+
+def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
+                              torch_threads: int = 1) -> dict[str, float]:
+    """Timesteps/s of PPO with ``agents/hyperparams/ppo.yml`` on the batched env, and the share
+    of wall time spent stepping the environment."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from .train_lib import _policy_kwargs, _ppo_kwargs, load_hyperparams, make_training_env
+
+    torch.set_num_threads(torch_threads)
+    hp = load_hyperparams()
+    venv = make_training_env(hp, seed)
+    inner = venv.venv.venv  # VecNormalize -> VecMonitor -> batched env
+    spent = [0.0]
+    step_wait = inner.step_wait
+
+    def timed():
+        t = time.perf_counter()
+        out = step_wait()
+        spent[0] += time.perf_counter() - t
+        return out
+
+    inner.step_wait = timed
+    kwargs = _ppo_kwargs(hp)
+    model = PPO(hp["policy"], venv, seed=seed, device="cpu", policy_kwargs=_policy_kwargs(hp),
+                **kwargs)
+    t0 = time.perf_counter()
+    model.learn(timesteps)
+    wall = time.perf_counter() - t0
+    venv.close()
+    return {"fps": model.num_timesteps / wall, "env_share": spent[0] / wall}

@@ -1,0 +1,72 @@
+"""The shipped PPO policy: it keeps station on the smoke suite and passes the closed-loop check."""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents.closed_loop import check_policy, default_sweep
+from agents.eval_lib import evaluate_policy_on_suite
+from agents.policies import load_policy
+
+FOLDER = Path(str(resources.files("agents").joinpath("pretrained/ppo_station_keeping")))
+
+
+@pytest.fixture(scope="module")
+def policy():
+    return load_policy("pretrained")
+
+
+def test_shipped_folder_is_complete_and_self_describing():
+    for name in ("model.zip", "vecnormalize.pkl", "config.yml", "metrics.json",
+                 "evaluation_small.md", "evaluation_small.json", "closed_loop.json"):
+        assert (FOLDER / name).is_file(), name
+    metrics = json.loads((FOLDER / "metrics.json").read_text())
+    assert metrics["timesteps"] >= metrics["total_timesteps"]
+
+
+def test_shipped_policy_keeps_station_on_the_smoke_suite(policy):
+    r = evaluate_policy_on_suite(policy, "smoke", progress=False, envelope=14.8)
+    s = r["summary"]
+    assert s["termination_rate"] == 0.0
+    assert s["twr5_after30"] >= 0.95
+    for b in r["by_wind_bin"]:
+        assert b["twr5_after30"] >= 0.9, b
+
+
+def test_shipped_policy_passes_the_closed_loop_check_in_moderate_winds(policy):
+    """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
+    keeps circling the station (the engines cannot push backwards). The full 1 m/s sweep in
+    ``closed_loop.json`` also shows the 1-2 m/s winds failing on roll damping."""
+    rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
+    for case in rep["cases"]:
+        p = case["policy"]
+        if case["speed"] == 0:
+            assert p["status"] == "no equilibrium"
+            assert 0.1 < p["settle_amplitude"] < 5.0  # a bounded limit cycle
+            continue
+        assert p["status"] == "pass", (case["direction"], case["speed"], p["reasons"])
+        assert p["residual"] < 1e-5
+        assert p["max_real"] < 0
+        assert p["linearization_rms_error"] < 0.05
+    shipped = json.loads((FOLDER / "closed_loop.json").read_text())
+    by_speed = {(c["direction"], c["speed"]): c["policy"]["status"] for c in shipped["cases"]}
+    assert by_speed[("headwind", 1.0)] == by_speed[("headwind", 2.0)] == "fail"
+    assert all(by_speed[(d, s)] == "pass" for d in ("headwind", "quartering", "crosswind")
+               for s in (3.0, 4.0, 5.0))
+
+
+def test_shipped_report_matches_a_fresh_evaluation(policy):
+    """The committed evaluation table is what the committed policy scores. (Bit-identical on
+    the machine that wrote it; the tolerance allows for another CPU's float32 kernels.)"""
+    shipped = json.loads((FOLDER / "evaluation_small.json").read_text())
+    ppo = next(r for r in shipped if r["policy"] == "ppo-pretrained")
+    r = evaluate_policy_on_suite(policy, "small", progress=False, envelope=ppo["envelope"])
+    np.testing.assert_allclose(r["summary"]["twr5_after30"], ppo["summary"]["twr5_after30"],
+                               atol=0.01)
+    np.testing.assert_allclose(r["summary"]["rms_horizontal"], ppo["summary"]["rms_horizontal"],
+                               rtol=0.02)
