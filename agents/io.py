@@ -8,37 +8,15 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
+from airship_gym.io import atomic_write
 
 __all__ = ["atomic_write", "atomic_write_text", "atomic_write_json", "atomic_write_yaml",
            "append_jsonl"]
-
-
-def atomic_write(path: str | Path, write: Callable[[str], Any]) -> Path:
-    """Call ``write(tmp_path)`` for a temporary file next to ``path``, then rename it over.
-
-    The temporary name keeps ``path``'s suffix (SB3 appends ``.zip`` to names without it).
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        write(tmp)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp creates 0600; give the usual mode
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-    return path
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:

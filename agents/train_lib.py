@@ -156,17 +156,13 @@ class TrainResult:
     evaluations: list = field(default_factory=list)
 
 
-def _checkpoint_callback(run_dir: Path, every: int):
+def _periodic_callback(every: int, fire, doc: str):
+    """An SB3 callback calling ``fire(callback)`` at the end of the first rollout past each
+    multiple of ``every`` timesteps (counted from 0, so a resumed run keeps the schedule)."""
     from stable_baselines3.common.callbacks import BaseCallback
 
-    class AtomicCheckpoint(BaseCallback):
-        """At the end of a rollout past each ``every`` timesteps: model and normaliser
-        statistics to ``checkpoints/``, then ``latest.json`` pointing at them (all atomic).
-        The two previous checkpoints are kept."""
-
-        def __init__(self):
-            super().__init__()
-            self._next = None
+    class Periodic(BaseCallback):
+        __doc__ = doc
 
         def _on_training_start(self) -> None:
             self._next = (self.num_timesteps // every + 1) * every
@@ -176,10 +172,17 @@ def _checkpoint_callback(run_dir: Path, every: int):
 
         def _on_rollout_end(self) -> None:
             if self.num_timesteps >= self._next:
-                save_checkpoint(self.model, run_dir)
                 self._next = (self.num_timesteps // every + 1) * every
+                fire(self)
 
-    return AtomicCheckpoint()
+    return Periodic()
+
+
+def _checkpoint_callback(run_dir: Path, every: int):
+    return _periodic_callback(
+        every, lambda cb: save_checkpoint(cb.model, run_dir),
+        "Model and normaliser statistics to ``checkpoints/``, then ``latest.json`` pointing at "
+        "them (all atomic); the two previous checkpoints are kept.")
 
 
 def save_checkpoint(model, run_dir: Path) -> dict:
@@ -202,42 +205,21 @@ def save_checkpoint(model, run_dir: Path) -> dict:
 
 
 def _eval_callback(run_dir: Path, every: int, suite: str, env_kwargs: dict, results: list):
-    from stable_baselines3.common.callbacks import BaseCallback
-
     from .eval_lib import evaluate_policy_on_suite
     from .policies import PPOPolicy
 
-    class SuiteEval(BaseCallback):
-        """Deterministic evaluation on a named suite every ``every`` timesteps."""
+    def fire(cb) -> None:
+        policy = PPOPolicy.from_model(cb.model, cb.model.get_vec_normalize_env(), name="ppo")
+        s = evaluate_policy_on_suite(policy, suite, env_kwargs=env_kwargs,
+                                     progress=False)["summary"]
+        row = {"timesteps": int(cb.num_timesteps), "suite": suite, **s}
+        results.append(row)
+        append_jsonl(run_dir / "evaluations.jsonl", row)
+        for k in ("twr5_after30", "twr2_after30", "rms_horizontal", "termination_rate",
+                  "mean_return"):
+            cb.logger.record(f"eval/{k}", s[k])
 
-        def __init__(self):
-            super().__init__()
-            self._next = None
-
-        def _on_training_start(self) -> None:
-            self._next = (self.num_timesteps // every + 1) * every
-
-        def _on_step(self) -> bool:
-            return True
-
-        def _on_rollout_end(self) -> None:
-            if self.num_timesteps < self._next:
-                return
-            self._next = (self.num_timesteps // every + 1) * every
-            policy = PPOPolicy.from_model(self.model, self.model.get_vec_normalize_env(),
-                                          name="ppo")
-            report = evaluate_policy_on_suite(policy, suite, env_kwargs=env_kwargs,
-                                              progress=False)
-            s = report["summary"]
-            row = {"timesteps": int(self.num_timesteps), "suite": suite, **s}
-            results.append(row)
-            append_jsonl(run_dir / "evaluations.jsonl", row)
-            for k in ("twr5_after30", "twr2_after30", "rms_horizontal", "termination_rate",
-                      "mean_return"):
-                if k in s:
-                    self.logger.record(f"eval/{k}", s[k])
-
-    return SuiteEval()
+    return _periodic_callback(every, fire, "Deterministic evaluation on a named suite.")
 
 
 def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: int = 0,
