@@ -191,7 +191,6 @@ class ClosedLoop:
             import torch
 
             p = self.policy
-            o32 = torch.as_tensor(o.astype(np.float32)).reshape(1, -1)
             if p.obs_mean is not None:
                 scale = 1.0 / np.sqrt(p.obs_var + p.epsilon)
                 zn = (o - p.obs_mean) * scale
@@ -204,7 +203,6 @@ class ClosedLoop:
             Jm = Jm.reshape(7, OBS_DIM).double().numpy()
             with torch.no_grad():
                 a_raw = p.torch_mean(zt)[0].double().numpy()
-            del o32
             J = Jm * (scale * inside)[None, :]
         else:
             J = np.empty((7, OBS_DIM))
@@ -226,7 +224,9 @@ class ClosedLoop:
         return None
 
     def _pi_raw(self, o):
-        return np.asarray(self.policy.act(o), dtype=np.float64)
+        p = self.policy
+        a = p.act_unclipped(o) if hasattr(p, "act_unclipped") else p.act(o)
+        return np.asarray(a, dtype=np.float64)
 
     def jacobian(self, z) -> np.ndarray:
         """``M = dz_{k+1} / dz_k`` (19 x 19) at ``z``."""
