@@ -7,27 +7,15 @@ never a truncated one.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from airship_gym.io import atomic_write
+from airship_gym.io import atomic_write, atomic_write_text
 
 __all__ = ["atomic_write", "atomic_write_text", "atomic_write_json", "atomic_write_yaml",
            "append_jsonl"]
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` atomically."""
-    def _w(tmp: str) -> None:
-        with open(tmp, "w") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-
-    return atomic_write(path, _w)
 
 
 def atomic_write_json(path: str | Path, obj: Any) -> Path:
