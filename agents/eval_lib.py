@@ -202,19 +202,13 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
 
 
 def _envelope(env_kwargs: dict) -> float:
-    """Largest holdable headwind of the env's airship (trim), m/s."""
+    """Largest holdable headwind of the env's airship (station-keeping trim), m/s."""
     from airship_gym import AirshipModel
+    from airship_gym.analysis import max_holdable_wind
 
-    params = env_kwargs.get("params")
-    model = AirshipModel(params, formulation=env_kwargs.get("formulation", "kirchhoff"))
-    try:
-        from airship_gym.analysis import max_holdable_wind
-
-        return float(max_holdable_wind(model))
-    except ImportError:  # pragma: no cover - analysis is part of the package
-        from airship_gym.envs.sampling import holdable_wind_bound
-
-        return holdable_wind_bound(model.params)
+    model = AirshipModel(env_kwargs.get("params"),
+                         formulation=env_kwargs.get("formulation", "kirchhoff"))
+    return float(max_holdable_wind(model))
 
 
 def _jsonable(d: dict) -> dict:

@@ -11,23 +11,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .analysis import hover_pendulum_frequencies
 from .dynamics.model import AirshipModel
-from .params import AirshipParams
 from .simulator import Simulator
 from .wind import ConstantWind
 
-__all__ = ["DriftResult", "drift_and_swing", "pendulum_frequencies", "measured_period"]
-
-
-def pendulum_frequencies(p: AirshipParams) -> tuple[float, float]:
-    """Exact hover pitch and roll pendulum frequencies (rad/s), ``sqrt(n_qq m g a_z)`` and
-    ``sqrt(n_pp m g a_z)`` with ``n_qq = 1 / (J_y + M_qdot - (m a_z)^2 / (m + a'))`` and
-    ``n_pp = 1 / (J_x + L_pdot - (m a_z)^2 / (m + b'))`` (a_x = J_xz = 0)."""
-    a, b = p.M_v[0, 0], p.M_v[1, 1]
-    m, az = p.m, p.a_z
-    n_qq = 1.0 / (p.J_y + p.J_v[1, 1] - (m * az) ** 2 / (m + a))
-    n_pp = 1.0 / (p.J_x + p.L_pdot - (m * az) ** 2 / (m + b))
-    return math.sqrt(n_qq * m * p.g * az), math.sqrt(n_pp * m * p.g * az)
+__all__ = ["DriftResult", "drift_and_swing", "measured_period"]
 
 
 def measured_period(t: np.ndarray, y: np.ndarray) -> float:
@@ -73,7 +62,7 @@ def drift_and_swing(wind_ned=(-2.0, -2.0, 0.0), seconds: float = 120.0, dt: floa
     states = sim.rollout(np.zeros((n, model.n_action)))
     t = np.arange(len(states)) * dt
     va = np.array([np.linalg.norm(model.airspeed(s, wind)) for s in states])
-    wt, wp = pendulum_frequencies(model.params)
+    wt, wp = hover_pendulum_frequencies(model.params)
     return DriftResult(t=t, states=states, wind_ned=wind, airspeed=va,
                        pitch_period=measured_period(t, states[:, 4]),
                        roll_period=measured_period(t, states[:, 3]),

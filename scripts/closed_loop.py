@@ -11,13 +11,10 @@ Writes ``<out>/closed_loop.json``, ``<out>/closed_loop.md`` and ``<out>/pole_map
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
-import numpy as np
-
 from agents.closed_loop import check_policy, default_sweep, plot_pole_maps, summary_table
-from agents.io import atomic_write_text
+from agents.io import atomic_write_json, atomic_write_text
 from agents.policies import load_policy
 
 
@@ -34,22 +31,13 @@ def main(argv=None) -> int:
     lqr = None if args.no_lqr else load_policy("lqr", wind_max=args.wind_max)
     report = check_policy(policy, default_sweep(args.wind_max, args.step), lqr=lqr,
                           settle_seconds=args.settle, progress=True)
-    atomic_write_text(f"{args.out}/closed_loop.json",
-                      json.dumps(report, indent=1, default=_np) + "\n")
+    atomic_write_json(f"{args.out}/closed_loop.json", report)
     table = summary_table(report)
     atomic_write_text(f"{args.out}/closed_loop.md", table)
     plot_pole_maps(report, f"{args.out}/pole_map.png")
     print(table)
     print(f"written: {args.out}/closed_loop.json, closed_loop.md, pole_map.png")
     return 0 if report["summary"]["all_pass"] else 1
-
-
-def _np(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    raise TypeError(type(o).__name__)
 
 
 if __name__ == "__main__":

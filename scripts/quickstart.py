@@ -14,7 +14,6 @@ evaluation ``evaluation.json`` / ``evaluation.md``, and ``closed_loop.json`` / `
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -66,7 +65,7 @@ def main(argv=None) -> int:
     for p in policies[:-1]:
         rep = check_policy(p, cases, lqr=lqr, settle_seconds=200.0, progress=True)
         stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
-        atomic_write_text(out / f"{stem}.json", json.dumps(rep, indent=1, default=float))
+        atomic_write_json(out / f"{stem}.json", rep)
         atomic_write_text(out / f"{stem}.md", summary_table(rep))
         plot_pole_maps(rep, out / f"{stem}_pole_map.png")
         summaries[p.name] = rep["summary"]

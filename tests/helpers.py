@@ -6,20 +6,6 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 
-def jacobian(f, x0, eps=1e-6):
-    """Central-difference Jacobian of ``f`` at ``x0``."""
-    x0 = np.asarray(x0, dtype=float)
-    f0 = np.asarray(f(x0))
-    J = np.empty((f0.size, x0.size))
-    for j in range(x0.size):
-        h = eps * max(1.0, abs(x0[j]))
-        xp, xm = x0.copy(), x0.copy()
-        xp[j] += h
-        xm[j] -= h
-        J[:, j] = (np.asarray(f(xp)) - np.asarray(f(xm))) / (2 * h)
-    return J
-
-
 def integrate_reference(model, x0, actions, wind, dt, rtol=1e-10, atol=1e-10):
     """DOP853 solution under zero-order-hold actions; states at each step boundary."""
     states = [np.asarray(x0, dtype=float)]

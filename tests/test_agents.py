@@ -229,5 +229,8 @@ def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
     assert rep["summary"]["episodes"] == 10
     cl = check_policy(pol, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))], settle_seconds=30)
     e = cl["cases"][0]["policy"]
-    assert e["status"] in ("pass", "fail", "saturated", "no equilibrium")
     assert len(e["poles"]) == 19
+    # the verdict agrees with the poles it reports
+    assert e["max_real"] == pytest.approx(max(p[0] for p in e["poles"]))
+    assert (e["status"] == "pass") <= (e["max_real"] < 0)
+    assert (e["residual"] > 1e-5) == (e["status"] == "no equilibrium")

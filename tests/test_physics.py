@@ -9,9 +9,10 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from airship_gym import AirshipModel, AirshipParams, ConstantWind, Simulator
+from airship_gym.analysis import hover_pendulum_frequencies, linearize
 from airship_gym.dynamics import core
 from airship_gym.dynamics.layout import I_MBA
-from tests.helpers import closest, integrate_reference, jacobian
+from tests.helpers import closest, integrate_reference
 
 P0 = AirshipParams.as800()
 U0 = np.zeros(7)
@@ -19,15 +20,6 @@ U0 = np.zeros(7)
 
 def state(pos=(0, 0, 0), att=(0, 0, 0), V=(0, 0, 0), w=(0, 0, 0)):
     return np.array([*pos, *att, *V, *w], dtype=float)
-
-
-def exact_pendulum_frequencies(p: AirshipParams) -> tuple[float, float]:
-    """omega_theta, omega_phi from model.md: n_qq, n_pp with exact 2x2 inverses."""
-    a, b = p.M_v[0, 0], p.M_v[1, 1]
-    m, az, g = p.m, p.a_z, p.g
-    n_qq = 1.0 / (p.J_y + p.J_v[1, 1] - (m * az) ** 2 / (m + a))
-    n_pp = 1.0 / (p.J_x + p.L_pdot - (m * az) ** 2 / (m + b))
-    return math.sqrt(n_qq * m * g * az), math.sqrt(n_pp * m * g * az)
 
 
 # ----------------------------------------------------------------------------- parameters
@@ -43,7 +35,7 @@ def test_lamb_factors_match_lambs_table():
 
 
 def test_default_pendulum_frequencies_are_those_of_the_design_note():
-    w_theta, w_phi = exact_pendulum_frequencies(P0)
+    w_theta, w_phi = hover_pendulum_frequencies(P0)
     assert w_theta == pytest.approx(0.964, abs=5e-4)
     assert w_phi == pytest.approx(2.214, abs=1e-3)  # 2.2134 with g = 9.80665
 
@@ -75,9 +67,9 @@ def test_pure_air_volume_is_carried_by_any_wind_at_any_attitude(formulation):
 # ----------------------------------------------------------------------------- hover poles
 def test_hover_poles_are_the_exact_pendulums_and_zeros():
     model = AirshipModel(P0, formulation="kirchhoff", aerodynamics=False)
-    A = jacobian(lambda x: model.derivatives(x, U0, (0, 0, 0)), state())
+    A, _ = linearize(model, state(), U0, (0, 0, 0))
     eig = np.linalg.eigvals(A)
-    w_theta, w_phi = exact_pendulum_frequencies(P0)
+    w_theta, w_phi = hover_pendulum_frequencies(P0)
     osc = eig[np.abs(eig.imag) > 1e-3]
     assert len(osc) == 4
     assert np.all(np.abs(osc.real) < 1e-9)
@@ -95,7 +87,7 @@ def test_paper_formulation_reproduces_eq55_in_vertical_wind(w_w):
     model = AirshipModel(p, formulation="paper", aerodynamics=False)
     wind = np.array([0.0, 0.0, w_w])
     x0 = state(V=wind)  # airspeed zero, drifting with the wind
-    A = jacobian(lambda x: model.derivatives(x, U0, wind), x0)
+    A, _ = linearize(model, x0, U0, wind)
     a = p.M_v[0, 0]
     n_qq = 1.0 / (p.J_y + p.J_v[1, 1] - (p.m * p.a_z) ** 2 / (p.m + a))
     roots = np.roots([1.0, -n_qq * p.m * p.a_z * w_w, n_qq * p.m * p.g * p.a_z])
@@ -104,8 +96,8 @@ def test_paper_formulation_reproduces_eq55_in_vertical_wind(w_w):
     for s in roots:
         assert closest(eig, s) < 1e-6 * abs(s)
     # the Kirchhoff formulation keeps the still-air pendulum
-    A_k = jacobian(lambda x: AirshipModel(p, aerodynamics=False).derivatives(x, U0, wind), x0)
-    w_theta, _ = exact_pendulum_frequencies(p)
+    A_k, _ = linearize(AirshipModel(p, aerodynamics=False), x0, U0, wind)
+    w_theta, _ = hover_pendulum_frequencies(p)
     assert closest(np.linalg.eigvals(A_k), 1j * w_theta) < 1e-6
 
 
