@@ -221,12 +221,7 @@ class StationKeepingVectorEnv(VectorEnv):
         self._models[i] = model
         if model is not t.model:
             self._P[i] = model.P
-        E = self._E[i]
-        E[:] = 0.0
-        E[K.E_X:K.E_X + 12] = ep.initial_state
-        E[K.E_WIND:K.E_WIND + 3] = ep.wind_ned
-        E[K.E_STATION:K.E_STATION + 3] = t.station
-        K.observe_row(E, self._C, self._obs[i])
+        K.start_row(self._E[i], self._C, ep.initial_state, ep.wind_ned, t.station, self._obs[i])
         self._steps[i] = 0
         if i < self.render_envs:
             self._trails[i].clear()

@@ -116,6 +116,16 @@ def env_step(a, E, C, P, work, obs):
     return step_core(a, E, C, P, work, obs)
 
 
+def start_row(E, C, initial_state, wind_ned, station, obs) -> None:
+    """Lay out a fresh episode in row ``E`` (state, wind, station; the rest zero) and write its
+    reset observation into ``obs``: the single and the vector environment both start here."""
+    E[:] = 0.0
+    E[E_X:E_X + 12] = initial_state
+    E[E_WIND:E_WIND + 3] = wind_ned
+    E[E_STATION:E_STATION + 3] = station
+    observe_row(E, C, obs)
+
+
 @njit(cache=True, nogil=True)
 def observe_row(E, C, obs):
     """Observation of the airship in row ``E`` (reset observations)."""

@@ -284,12 +284,7 @@ class StationKeepingEnv(gym.Env):
         self.episode = ep
         self.episode_model = episode_model(self.model, ep)
         self._P = self.episode_model.P
-        E = self._E
-        E[:] = 0.0
-        E[K.E_X:K.E_X + 12] = ep.initial_state
-        E[K.E_WIND:K.E_WIND + 3] = ep.wind_ned
-        E[K.E_STATION:K.E_STATION + 3] = self.station
-        K.observe_row(E, self._C, self._obs)
+        K.start_row(self._E, self._C, ep.initial_state, ep.wind_ned, self.station, self._obs)
         self._wind_info = ep.wind_ned.copy()
         self._time = 0.0
         if self.render_mode is not None:
