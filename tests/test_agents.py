@@ -120,7 +120,7 @@ def test_engines_off_drifts_away_and_scores_nothing():
     s = r["summary"]
     assert s["thrust_Ns"] == 0.0
     assert s["saturated"] == 1.0  # engines on their lower bound all the time
-    # in 1-5 m/s of wind the airship is carried out of the 50 m sphere
+    # in 1-5 m/s of wind the airship is carried out of the 100 m sphere within 120 s
     high = [e for e in r["episodes"] if e["wind_speed"] > 1.0]
     assert all(e["terminated"] for e in high)
     assert all(e["twr5_after30"] == 0.0 for e in high)

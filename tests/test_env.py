@@ -100,7 +100,7 @@ def test_gym_make_passes_keyword_arguments():
     ({"wind_max": 20.0}, "holdable envelope"),
     ({"wind_max": -1.0}, "wind_max"),
     ({"dt": 0.0}, "dt"),
-    ({"radius": 60.0}, "max_distance"),
+    ({"radius": 120.0}, "max_distance"),
     ({"max_angle_deg": 95.0}, "max_angle_deg"),
     ({"render_mode": "ascii"}, "render_mode"),
     ({"reward_weights": {"speed": 1.0}}, "unknown reward weights"),
@@ -349,10 +349,10 @@ def _one_step(x0, action=HOVER, **kwargs):
 
 
 def test_leaving_the_sphere_terminates_with_the_penalty():
-    env, (obs, r, term, trunc, info) = _one_step(at_station(N=49.9, u=5.0))
+    env, (obs, r, term, trunc, info) = _one_step(at_station(N=99.9, u=5.0))
     assert term and not trunc and not info["diverged"]
-    assert info["distance"] > 50.0 and info["reward_termination"] == -20.0
-    env, (_, _, term, _, info) = _one_step(at_station(N=49.9, u=-5.0))
+    assert info["distance"] > 100.0 and info["reward_termination"] == -20.0
+    env, (_, _, term, _, info) = _one_step(at_station(N=99.9, u=-5.0))
     assert not term and info["reward_termination"] == 0.0
 
 

@@ -8,6 +8,11 @@
 # Batch sizes are chosen for a 2-core CPU: 32 airships per rollout in one compiled call,
 # 8192 samples per update, minibatches of 2048, 5 epochs: about 22k timesteps/s here
 # (SB3's defaults on Pendulum-v1: about 1.9k).
+#
+# log_std_init -1.5 (initial action noise 0.22 of the half-range, not 0.37): holding station in
+# 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N; three runs with -1.0 ended in small limit
+# cycles at 1 m/s instead of an equilibrium, two with -1.5 passed the closed-loop check from
+# 1 m/s up (docs/agents.md, "How the configuration was chosen"). The shipped policy is seed 1.
 airship_gym/StationKeeping-v0:
   n_envs: 32
   n_timesteps: !!float 2.0e7
@@ -31,5 +36,5 @@ airship_gym/StationKeeping-v0:
       pi: [128, 128]
       vf: [128, 128]
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -1.5
   env_kwargs: {}

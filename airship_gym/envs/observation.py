@@ -35,8 +35,8 @@ idx   name                meaning                                      scale    
 ====  ==================  ===========================================  ==========  =====
 
 Roll and pitch enter as sines: smooth, without a wrap, and one-to-one inside the +/-60 deg
-attitude limit of the task. The station-keeping episode ends at 50 m, so the position entries
-never reach their bound inside an episode; clipping only guards states set by hand.
+attitude limit of the task. The station-keeping episode ends at 100 m, the position entries' bound,
+so they are not clipped inside an episode; clipping only guards states set by hand.
 
 :func:`observe` (float32, what the environments return) and :func:`observe64` (float64, for
 finite differences) call the same compiled kernel :func:`observe_into`, which the environment

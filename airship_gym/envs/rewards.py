@@ -7,7 +7,7 @@ action and ``a_prev`` the previous one, the reward of a step is the sum of
 ==================  =====================================================  ==============
 term                formula                                                default weight
 ==================  =====================================================  ==============
-``position``        ``+w_position / (1 + (d / R)^2)``                      1.0
+``position``        ``+w_position / (1 + d / R)``                          1.0
 ``attitude``        ``-w_attitude (phi^2 + theta^2)``                      0.5 / rad^2
 ``rates``           ``-w_rates (p^2 + q^2 + r^2)``                         1.0 / (rad/s)^2
 ``energy``          ``-w_energy (f_s^2 + f_p^2 + f_t^2) / 3``              0.05
@@ -20,10 +20,15 @@ maximum, ``f_t = |a_6|`` the tail motor's; ``(a_i - a_prev,i)^2 / 28`` averages 
 change over the 7 entries, each at most 4.
 
 The position term is 1 at the station, 0.5 on the radius and still decreasing outside it
-(0.04 at 25 m): it always pays to move towards the centre, so a policy cannot farm a flat
-in-radius bonus by riding the edge. A perfect hover at the station in still air (zero thrust,
-level, at rest, constant command) scores the maximum, 1 per step; leaving the 50 m sphere ends
-the episode with a -20 penalty and forfeits the remaining ~1 per step.
+(0.17 at 25 m, 0.09 at 50 m): it always pays to move towards the centre, so a policy cannot
+farm a flat in-radius bonus by riding the edge, and an airship carried far downwind still feels
+which way the station lies: its pull falls off as ``1 / d^2``. (With ``1 / (1 + (d / R)^2)``,
+whose pull falls off as ``1 / d^3``, PPO in the 100 m sphere learned far more slowly: after 10M
+timesteps three of four runs did not hold the station at all.)
+
+A perfect hover at the station in still air (zero thrust, level, at rest, constant command)
+scores the maximum, 1 per step; leaving the 100 m sphere ends the episode with a -20 penalty
+and forfeits the remaining ~1 per step.
 """
 
 from __future__ import annotations
@@ -110,7 +115,7 @@ def reward_terms_into(x, station, a, a_prev, terminated, w, out):
     dN, dE, dD = x[0] - station[0], x[1] - station[1], x[2] - station[2]
     d = math.sqrt(dN * dN + dE * dE + dD * dD)
     q = d / w[6]
-    out[0] = w[0] / (1.0 + q * q)
+    out[0] = w[0] / (1.0 + q)
     out[1] = -w[1] * (x[3] * x[3] + x[4] * x[4])
     out[2] = -w[2] * (x[9] * x[9] + x[10] * x[10] + x[11] * x[11])
     fs = 0.5 * (a[0] + 1.0)

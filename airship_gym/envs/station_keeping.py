@@ -114,7 +114,7 @@ class StationKeepingEnv(gym.Env):
     (:mod:`airship_gym.envs.rewards`), with ``d`` the distance of the CV to the station and
     ``R = radius``::
 
-        position    =  w_position / (1 + (d / R)^2)
+        position    =  w_position / (1 + d / R)
         attitude    = -w_attitude (phi^2 + theta^2)
         rates       = -w_rates (p^2 + q^2 + r^2)
         energy      = -w_energy (f_s^2 + f_p^2 + f_t^2) / 3     (thrust fractions of max)
@@ -139,9 +139,13 @@ class StationKeepingEnv(gym.Env):
 
     ## Episode End
 
-    Termination: the CV leaves the sphere of ``max_distance`` (50 m) about the station; roll or
+    Termination: the CV leaves the sphere of ``max_distance`` (100 m) about the station; roll or
     pitch beyond ``max_angle_deg`` (60 deg); or the integration produces a non-finite state
     (the state keeps its last finite value and ``info["diverged"]`` is True).
+    The sphere leaves room for the recovery the physics forces: the hull is directionally
+    unstable (its Munk yaw moment is about three times the fins'), so an airship broadside to a
+    4-5 m/s wind can only turn into it at low airspeed, drifting downwind meanwhile; policies
+    that recover from such starts travel 40-60 m from the station on the way.
     Truncation: only by the ``TimeLimit`` wrapper, ``max_episode_steps = 1200`` (120 s at the
     default ``dt``); pass ``max_episode_steps`` to ``gym.make`` for another length, or use
     :func:`airship_gym.envs.make_station_keeping` with ``episode_seconds``.
@@ -169,7 +173,7 @@ class StationKeepingEnv(gym.Env):
     | `wind_vertical_max` | 0.5           | largest vertical wind, m/s                     |
     | `dt`                | 0.1           | control period, s                              |
     | `radius`            | 5.0           | station radius (success, reward scale), m      |
-    | `max_distance`      | 50.0          | termination distance, m                        |
+    | `max_distance`      | 100.0         | termination distance, m (see Episode End)      |
     | `max_angle_deg`     | 60.0          | termination roll/pitch, deg                    |
     | `reward_weights`    | see Rewards   | dict of weights or `RewardWeights`             |
     | `offset_horizontal` | 10.0          | largest initial horizontal offset, m           |
@@ -193,7 +197,7 @@ class StationKeepingEnv(gym.Env):
 
     def __init__(self, formulation: str = "kirchhoff", params: AirshipParams | None = None,
                  wind_max: float = 5.0, wind_vertical_max: float = 0.5, dt: float = 0.1,
-                 radius: float = 5.0, max_distance: float = 50.0, max_angle_deg: float = 60.0,
+                 radius: float = 5.0, max_distance: float = 100.0, max_angle_deg: float = 60.0,
                  reward_weights=None, offset_horizontal: float = 10.0,
                  offset_vertical: float = 3.0, drift_probability: float = 0.5,
                  randomize: bool = False, heaviness_range=(-0.05, 0.05),

@@ -1,5 +1,5 @@
 env_id: airship_gym/StationKeeping-v0
-seed: 0
+seed: 1
 total_timesteps: 20000000
 hyperparams:
   n_envs: 32
@@ -28,5 +28,5 @@ hyperparams:
       - 128
       - 128
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -1.5
   env_kwargs: {}
