@@ -3,7 +3,7 @@ and LQR, and run the closed-loop pole check.
 
 Usage::
 
-    python scripts/quickstart.py                       # 4M timesteps, small suite
+    python scripts/quickstart.py                       # 6M timesteps, small suite
     python scripts/quickstart.py --timesteps 3e6 --suite full
 
 Writes into ``--out`` (default ``results/quickstart``): the run folder ``run/``, the
@@ -28,7 +28,7 @@ from agents.train_lib import load_hyperparams, train
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=float, default=4e6)
+    ap.add_argument("--timesteps", type=float, default=6e6)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--sweep-step", type=float, default=2.5, help="closed-loop wind step, m/s")
