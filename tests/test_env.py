@@ -303,6 +303,21 @@ def test_reward_prefers_the_centre_of_the_radius():
     assert all(a > b for a, b in zip(rew, rew[1:]))
 
 
+def test_reward_still_pulls_towards_the_station_from_the_edge_of_the_sphere():
+    """1 / (1 + d/R): 1/11 at 50 m, 1/21 at 100 m, and a pull of R / (R + d)^2 per metre."""
+    def pos(d):
+        return reward_terms(at_station(N=d), HOVER, HOVER)["position"]
+    assert pos(50.0) == pytest.approx(1 / 11) and pos(100.0) == pytest.approx(1 / 21)
+    assert (pos(79.0) - pos(81.0)) / 2.0 == pytest.approx(5.0 / 85.0 ** 2, rel=1e-3)
+
+
+def test_position_is_not_clipped_inside_the_termination_sphere():
+    env = StationKeepingEnv(**CALM)
+    assert env.max_distance == 100.0
+    obs, _ = env.reset(seed=0, options={"initial_state": at_station(N=99.0)})
+    assert obs[0] == pytest.approx(9.9, rel=1e-6)  # forward offset / 10 m, below its bound 10
+
+
 def test_perfect_hover_in_calm_air_scores_the_maximum_to_truncation():
     env = gym.make(ENV_ID, **CALM)
     env.reset(seed=0, options={"initial_state": np.zeros(12)})
