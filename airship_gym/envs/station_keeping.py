@@ -144,8 +144,9 @@ class StationKeepingEnv(gym.Env):
     (the state keeps its last finite value and ``info["diverged"]`` is True).
     The sphere leaves room for the recovery the physics forces: the hull is directionally
     unstable (its Munk yaw moment is about three times the fins'), so an airship broadside to a
-    4-5 m/s wind can only turn into it at low airspeed, drifting downwind meanwhile; policies
-    that recover from such starts travel 40-60 m from the station on the way.
+    4-5 m/s wind can only turn into it at low airspeed, drifting downwind meanwhile; the
+    policies trained so far pass up to 50 m from the station when they recover from such starts,
+    so a 50 m sphere cut recoveries off.
     Truncation: only by the ``TimeLimit`` wrapper, ``max_episode_steps = 1200`` (120 s at the
     default ``dt``); pass ``max_episode_steps`` to ``gym.make`` for another length, or use
     :func:`airship_gym.envs.make_station_keeping` with ``episode_seconds``.
