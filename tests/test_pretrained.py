@@ -40,7 +40,7 @@ def test_shipped_policy_keeps_station_on_the_smoke_suite(policy):
 
 def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
     """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
-    keeps circling the station (the engines cannot push backwards). The committed report of
+    keeps wandering about the station (the engines cannot push backwards). The committed report of
     the full 1 m/s sweep passes at every wind from 1 to 5 m/s."""
     rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
     for case in rep["cases"]:
