@@ -107,6 +107,7 @@ def test_gym_make_passes_keyword_arguments():
     ({"reward_weights": {"energy": -1.0}}, "energy"),
     ({"formulation": "newton"}, "formulation"),
     ({"heaviness_range": (0.1, -0.1)}, "heaviness_range"),
+    ({"wind_distribution": "weibull"}, "wind_distribution"),
 ])
 def test_bad_constructor_arguments_raise_value_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
@@ -422,6 +423,31 @@ def test_sampled_episodes_respect_their_ranges():
             assert np.allclose(va, 0.0, atol=1e-12)
         assert ep.heaviness is None and ep.a_z is None
     assert 150 < drifting < 250
+
+
+def test_disc_wind_distribution_has_the_disc_moments_and_keeps_the_other_draws():
+    """Uniform over the disc of radius W: E[s] = 2W/3, E[s^2] = W^2/2, P(s > 0.8 W) = 0.36
+    (uniform speed: W/2, W^2/3, 0.2); the direction and the rest of the episode are the same
+    draws."""
+    W, n = 5.0, 4000
+    speed_cfg, disc_cfg = EpisodeConfig(wind_max=W), EpisodeConfig(wind_max=W,
+                                                                    wind_distribution="disc")
+    r1, r2 = np.random.default_rng(3), np.random.default_rng(3)
+    s1, s2 = np.empty(n), np.empty(n)
+    for i in range(n):
+        e1, e2 = sample_episode(r1, speed_cfg), sample_episode(r2, disc_cfg)
+        s1[i], s2[i] = np.hypot(*e1.wind_ned[:2]), np.hypot(*e2.wind_ned[:2])
+        assert np.array_equal(e1.initial_state[:6], e2.initial_state[:6])
+        assert e1.wind_ned[2] == e2.wind_ned[2]
+        if s1[i] > 0:
+            assert np.allclose(e2.wind_ned[:2] / s2[i], e1.wind_ned[:2] / s1[i])
+    # standard errors with n = 4000: about 0.02 W on the mean, 0.008 on the fraction
+    assert s2.mean() == pytest.approx(2 * W / 3, abs=0.06 * W / 2)
+    assert np.mean(s2 ** 2) == pytest.approx(W ** 2 / 2, rel=0.04)
+    assert np.mean(s2 > 0.8 * W) == pytest.approx(0.36, abs=0.025)
+    assert s1.mean() == pytest.approx(W / 2, abs=0.06 * W / 2)
+    assert np.mean(s1 > 0.8 * W) == pytest.approx(0.20, abs=0.025)
+    assert s2.max() <= W
 
 
 def test_reset_options_replace_wind_and_state():

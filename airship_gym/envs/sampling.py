@@ -19,10 +19,13 @@ from ..dynamics import AirshipModel, core
 from ..params import AirshipParams
 from ..validation import as_finite_array
 
-__all__ = ["Episode", "EpisodeConfig", "holdable_wind_bound", "sample_episode",
-           "episode_model"]
+__all__ = ["WIND_DISTRIBUTIONS", "Episode", "EpisodeConfig", "holdable_wind_bound",
+           "sample_episode", "episode_model"]
 
 _OPTION_KEYS = {"wind_ned", "initial_state"}
+
+#: Distributions of the horizontal wind speed (see :class:`EpisodeConfig`).
+WIND_DISTRIBUTIONS = ("speed", "disc")
 
 
 def holdable_wind_bound(params: AirshipParams) -> float:
@@ -43,7 +46,13 @@ class EpisodeConfig:
     Attributes
     ----------
     wind_max : float
-        Horizontal wind speed ~ U(0, wind_max), m/s; direction ~ U(-pi, pi).
+        Largest horizontal wind speed, m/s; direction ~ U(-pi, pi).
+    wind_distribution : {"speed", "disc"}
+        ``"speed"``: the speed is uniform, ~ U(0, wind_max). ``"disc"``: the horizontal wind
+        vector is uniform over the disc of radius ``wind_max``, so the speed has density
+        ``2 s / wind_max^2`` (mean ``2/3 wind_max``; the top fifth of the range gets 36 % of
+        the episodes instead of 20 %). Both use one random number, so the other draws do not
+        change.
     wind_vertical_max : float
         Vertical wind ~ U(-wind_vertical_max, wind_vertical_max), m/s.
     offset_horizontal : float
@@ -61,6 +70,7 @@ class EpisodeConfig:
     """
 
     wind_max: float = 5.0
+    wind_distribution: str = "speed"
     wind_vertical_max: float = 0.5
     offset_horizontal: float = 10.0
     offset_vertical: float = 3.0
@@ -75,6 +85,9 @@ class EpisodeConfig:
             if not (isinstance(v, (int, float, np.floating, np.integer))
                     and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if self.wind_distribution not in WIND_DISTRIBUTIONS:
+            raise ValueError(f"wind_distribution must be one of {WIND_DISTRIBUTIONS}, got "
+                             f"{self.wind_distribution!r}")
         if not (0.0 <= self.drift_probability <= 1.0):
             raise ValueError(f"drift_probability must be in [0, 1], got "
                              f"{self.drift_probability!r}")
@@ -144,7 +157,8 @@ def sample_episode(rng: np.random.Generator, config: EpisodeConfig,
     """
     n = 10 if config.randomize else 8
     z = rng.random(n)
-    speed = config.wind_max * z[0]
+    speed = config.wind_max * (z[0] if config.wind_distribution == "speed"
+                               else math.sqrt(z[0]))
     direction = math.pi * (2.0 * z[1] - 1.0)
     vertical = config.wind_vertical_max * (2.0 * z[2] - 1.0)
     wind = np.array([speed * math.cos(direction), speed * math.sin(direction), vertical])

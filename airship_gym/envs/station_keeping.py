@@ -129,7 +129,8 @@ class StationKeepingEnv(gym.Env):
     ## Starting State
 
     Drawn by :func:`airship_gym.envs.sampling.sample_episode` from ``np_random``: wind speed
-    U(0, ``wind_max``) m/s towards a uniform direction, vertical wind
+    U(0, ``wind_max``) m/s towards a uniform direction (with ``wind_distribution="disc"``, a
+    horizontal wind vector uniform over the disc of radius ``wind_max``), vertical wind
     U(-``wind_vertical_max``, ``wind_vertical_max``); the CV at a uniform point of a disc of
     radius ``offset_horizontal`` about the station, vertical offset
     U(-``offset_vertical``, ``offset_vertical``); level, uniform heading, zero rates; at rest or
@@ -171,6 +172,7 @@ class StationKeepingEnv(gym.Env):
     | `formulation`       | `"kirchhoff"` | torque equation, or `"paper"` (Eq. 21 printed) |
     | `params`            | AS800         | `AirshipParams`                                |
     | `wind_max`          | 5.0           | largest horizontal wind, m/s (see below)       |
+    | `wind_distribution` | `"speed"`     | uniform `"speed"`, or uniform wind `"disc"`    |
     | `wind_vertical_max` | 0.5           | largest vertical wind, m/s                     |
     | `dt`                | 0.1           | control period, s                              |
     | `radius`            | 5.0           | station radius (success, reward scale), m      |
@@ -202,7 +204,8 @@ class StationKeepingEnv(gym.Env):
                  reward_weights=None, offset_horizontal: float = 10.0,
                  offset_vertical: float = 3.0, drift_probability: float = 0.5,
                  randomize: bool = False, heaviness_range=(-0.05, 0.05),
-                 a_z_range=(0.4, 0.8), render_mode: str | None = None) -> None:
+                 a_z_range=(0.4, 0.8), wind_distribution: str = "speed",
+                 render_mode: str | None = None) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of "
                              f"{self.metadata['render_modes']}, got {render_mode!r}")
@@ -218,7 +221,8 @@ class StationKeepingEnv(gym.Env):
         self.max_angle = math.radians(max_angle_deg)
         self.reward_weights = RewardWeights.coerce(reward_weights)
         self.config = EpisodeConfig(
-            wind_max=wind_max, wind_vertical_max=wind_vertical_max,
+            wind_max=wind_max, wind_distribution=wind_distribution,
+            wind_vertical_max=wind_vertical_max,
             offset_horizontal=offset_horizontal, offset_vertical=offset_vertical,
             drift_probability=drift_probability, randomize=bool(randomize),
             heaviness_range=tuple(heaviness_range), a_z_range=tuple(a_z_range))
