@@ -301,6 +301,50 @@ def test_station_keeping_in_calm_air_at_neutral_buoyancy_needs_no_thrust():
     assert info["one_sided"] == {"thrust_starboard": "forward", "thrust_port": "forward"}
 
 
+def _controllable_rank(A, B, rel_tol=1e-9):
+    C = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(A.shape[0])])
+    sv = np.linalg.svd(C, compute_uv=False)
+    return int(np.sum(sv > rel_tol * sv[0]))
+
+
+@pytest.mark.parametrize("mu_deg, rank", [(0.0, 10), (45.0, 10), (90.0, 8)])
+def test_calm_hover_at_neutral_buoyancy_leaves_modes_no_feedback_can_move(mu_deg, rank):
+    """At zero thrust the vectoring angle acts on nothing and both engines push along the
+    one direction mu: surge and heave are two double integrators (zero airspeed, so no fin
+    or hull force) sharing a single input direction, so two of the twelve directions are
+    uncontrollable, with eigenvalue 0. With the thrust vertical (90 deg) the differential
+    thrust rolls instead of yawing, so sway and yaw share the tail motor too: two more.
+    Reversible engines would not change this (the derivative at zero thrust is the same).
+    Every gain K leaves A + B K those zero poles, so no policy that is smooth at the calm
+    station makes it asymptotically stable."""
+    m = ag.AirshipModel(P0)
+    x = np.zeros(12)
+    u = np.zeros(7)
+    u[2] = math.radians(mu_deg)
+    np.testing.assert_allclose(m.derivatives(x, u, np.zeros(3)), 0.0, atol=1e-14)
+    A, B = linearize(m, x, u, np.zeros(3))
+    assert _controllable_rank(A, B) == rank
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        ev = np.linalg.eigvals(A + B @ rng.normal(size=(7, 12)))
+        assert np.sum(np.abs(ev) < 1e-6) >= 12 - rank
+
+
+def test_slightly_heavy_airship_hovers_on_interior_thrust_and_is_fully_controllable():
+    """1 % heavy: the engines carry (m - m_B) g = 0.01 rho Vol g upwards, 1.44 N each, with
+    thrust vector vertical (vectoring plus pitch = 90 deg) inside the actuator range, and
+    (A, B) has full rank: calm air becomes an interior, stabilisable equilibrium."""
+    heavy = ag.AirshipModel(P0.replace(vectoring_max=math.radians(120.0)).with_heaviness(0.01))
+    t = trim_station_keeping(heavy, (0.0, 0.0, 0.0))
+    excess = (heavy.params.m - heavy.params.m_B) * heavy.params.g
+    assert excess == pytest.approx(0.01 * P0.rho * P0.volume * P0.g, rel=1e-12)
+    np.testing.assert_allclose(t.action[:2], excess / 2, rtol=1e-6)
+    assert t.action[2] + t.state[4] == pytest.approx(math.pi / 2, abs=1e-6)
+    assert t.saturated == ()
+    A, B = linearize(heavy, t.state, t.action, t.wind_ned)
+    assert _controllable_rank(A, B) == 12
+
+
 def test_envelope_limit_is_where_the_thrust_saturates():
     m = ag.AirshipModel(P0)
     U = max_holdable_wind(m, 0.0)
