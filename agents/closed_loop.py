@@ -28,7 +28,10 @@ modes are better damped than the open-loop pendulums; the open-loop neutral mode
 heading) are then stable too. Where an actuator sits on a bound at ``z*`` (a clipped action,
 engines off) the loop is not differentiable and the linearization says nothing: such winds
 are reported as saturated, not passed or failed. Observation entries clipped by
-``VecNormalize`` at ``z*`` are reported too.
+``VecNormalize`` at ``z*`` are reported too, and so is the controllable rank of the
+open-loop trim's linearization: below 12 (calm air at neutral buoyancy, where the trim thrust
+is zero and no input moves heave and surge) no feedback that is smooth at the equilibrium can
+make the wind pass, and the reasons say so.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from airship_gym import AirshipModel
-from airship_gym.analysis.linearize import linearize
+from airship_gym.analysis.linearize import controllable_rank, linearize
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.dynamics import ACTION_NAMES, STATE_NAMES, core
 from airship_gym.envs.actions import action_to_physical, physical_to_action
@@ -285,11 +288,11 @@ def _mode_rows(s: np.ndarray, vecs: np.ndarray) -> list[dict]:
 
 def _open_loop(model: AirshipModel, wind) -> dict[str, Any]:
     tr = trim_station_keeping(model, wind)
-    A, _ = linearize(model, tr.state, tr.action, wind)
+    A, B = linearize(model, tr.state, tr.action, wind)
     ev, vec = np.linalg.eig(A)
     rows = _mode_rows(ev, vec)
     return {"trim_state": tr.state, "trim_action": tr.action, "saturated": list(tr.saturated),
-            "poles": ev, "modes": rows}
+            "poles": ev, "modes": rows, "controllable_rank": controllable_rank(A, B)}
 
 
 def _pendulum_damping(rows: list[dict], dof: str) -> float | None:
@@ -396,6 +399,12 @@ def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
     if symmetric:
         reasons.append("heading symmetry of calm air: one pole at s = 0 (turning the scene "
                        "about the station)")
+    n = len(ol["trim_state"])
+    if ol["controllable_rank"] < n:
+        reasons.append(f"the open-loop trim has {n - ol['controllable_rank']} directions no "
+                       f"input moves (controllable rank {ol['controllable_rank']} of {n}"
+                       + (", trim on " + ", ".join(ol["saturated"]) if ol["saturated"] else "")
+                       + "): no feedback smooth there can make this wind pass")
     return {"status": status, "max_real": float(max_real), "min_zeta": float(min_zeta),
             "symmetry_poles": len(symmetric), "reasons": reasons}
 
@@ -426,6 +435,7 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
         entry = {"speed": case.speed, "direction": case.direction, "wind_ned": list(wind),
                  "open_loop": {"poles": _cplx(ol["poles"]), "modes": ol["modes"],
                                "trim_saturated": ol["saturated"],
+                               "controllable_rank": ol["controllable_rank"],
                                "trim_action": ol["trim_action"].tolist()}}
         for name, pol in (("policy", policy), ("lqr", lqr)):
             if pol is None:

@@ -170,6 +170,8 @@ def test_calm_air_reports_saturation_and_the_heading_symmetry(lqr):
     assert e["status"] == "saturated"
     assert "thrust_starboard" in e["saturated"]
     assert e["symmetry_poles"] == 1
+    assert rep["cases"][0]["open_loop"]["controllable_rank"] == 10
+    assert any("controllable rank 10 of 12" in r for r in e["reasons"])
 
 
 # ----------------------------------------------------------------------------- training

@@ -17,6 +17,7 @@ import airship_gym as ag
 from airship_gym.analysis import (
     LATERAL_STATES,
     LONGITUDINAL_STATES,
+    controllable_rank,
     coupling,
     envelope_trim,
     hover_coupled,
@@ -301,12 +302,6 @@ def test_station_keeping_in_calm_air_at_neutral_buoyancy_needs_no_thrust():
     assert info["one_sided"] == {"thrust_starboard": "forward", "thrust_port": "forward"}
 
 
-def _controllable_rank(A, B, rel_tol=1e-9):
-    C = np.hstack([np.linalg.matrix_power(A, k) @ B for k in range(A.shape[0])])
-    sv = np.linalg.svd(C, compute_uv=False)
-    return int(np.sum(sv > rel_tol * sv[0]))
-
-
 @pytest.mark.parametrize("mu_deg, rank", [(0.0, 10), (45.0, 10), (90.0, 8)])
 def test_calm_hover_at_neutral_buoyancy_leaves_modes_no_feedback_can_move(mu_deg, rank):
     """At zero thrust the vectoring angle acts on nothing and both engines push along the
@@ -323,11 +318,31 @@ def test_calm_hover_at_neutral_buoyancy_leaves_modes_no_feedback_can_move(mu_deg
     u[2] = math.radians(mu_deg)
     np.testing.assert_allclose(m.derivatives(x, u, np.zeros(3)), 0.0, atol=1e-14)
     A, B = linearize(m, x, u, np.zeros(3))
-    assert _controllable_rank(A, B) == rank
+    assert controllable_rank(A, B) == rank
     rng = np.random.default_rng(1)
     for _ in range(5):
         ev = np.linalg.eigvals(A + B @ rng.normal(size=(7, 12)))
         assert np.sum(np.abs(ev) < 1e-6) >= 12 - rank
+
+
+@pytest.mark.parametrize("speed", [1.0, 3.0, 5.0])
+def test_station_keeping_trims_in_wind_are_fully_controllable(speed):
+    # With airspeed, the fins and the thrust (both engines pushing, vectoring effective)
+    # reach every direction: nothing of the open-loop trim is beyond feedback.
+    m = ag.AirshipModel(P0)
+    t = trim_station_keeping(m, (-speed, 0.0, 0.0))
+    A, B = linearize(m, t.state, t.action, t.wind_ned)
+    assert controllable_rank(A, B) == 12
+    # Dropping every actuator but the tail motor leaves the longitudinal plane unreachable.
+    assert controllable_rank(A, B[:, 6:]) < 12
+
+
+def test_controllable_rank_rejects_bad_matrices():
+    with pytest.raises(ValueError, match="rows"):
+        controllable_rank(np.eye(3), np.ones((2, 1)))
+    with pytest.raises(ValueError, match="NaN"):
+        controllable_rank(np.eye(2), np.array([[np.nan], [0.0]]))
+    assert controllable_rank(np.eye(2), np.zeros((2, 1))) == 0
 
 
 def test_slightly_heavy_airship_hovers_on_interior_thrust_and_is_fully_controllable():
@@ -342,7 +357,7 @@ def test_slightly_heavy_airship_hovers_on_interior_thrust_and_is_fully_controlla
     assert t.action[2] + t.state[4] == pytest.approx(math.pi / 2, abs=1e-6)
     assert t.saturated == ()
     A, B = linearize(heavy, t.state, t.action, t.wind_ned)
-    assert _controllable_rank(A, B) == 12
+    assert controllable_rank(A, B) == 12
 
 
 def test_envelope_limit_is_where_the_thrust_saturates():

@@ -30,6 +30,7 @@ from .linearize import (
     LATERAL_STATES,
     LONGITUDINAL_INDEX,
     LONGITUDINAL_STATES,
+    controllable_rank,
     coupling,
     lateral,
     linearize,
@@ -49,7 +50,8 @@ from .trim import (
 
 __all__ = [
     "CASES", "HOVER_COUPLED_STATES", "LATERAL_INDEX", "LATERAL_STATES", "LONGITUDINAL_INDEX",
-    "LONGITUDINAL_STATES", "Locus", "Mode", "TrimResult", "coupling", "envelope_trim",
+    "LONGITUDINAL_STATES", "Locus", "Mode", "TrimResult", "controllable_rank", "coupling",
+    "envelope_trim",
     "hover_coupled", "hover_inverse_approx", "hover_lateral_approx", "hover_lateral_exact",
     "hover_longitudinal_approx", "hover_longitudinal_exact", "hover_mass_matrices",
     "hover_pendulum_frequencies", "lateral", "linearize", "longitudinal", "max_holdable_wind",

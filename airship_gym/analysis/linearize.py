@@ -22,7 +22,8 @@ from ..dynamics import core
 from ..dynamics.model import STATE_NAMES, AirshipModel
 from ..validation import as_finite_array
 
-__all__ = ["linearize", "longitudinal", "lateral", "coupling", "LONGITUDINAL_STATES",
+__all__ = ["linearize", "longitudinal", "lateral", "coupling", "controllable_rank",
+           "LONGITUDINAL_STATES",
            "LATERAL_STATES", "LONGITUDINAL_INDEX", "LATERAL_INDEX", "DEFAULT_EPS"]
 
 #: State order of the longitudinal subsystem (Eq. 30) and of the lateral one (Eq. 31).
@@ -171,6 +172,34 @@ def _square(A, name: str = "A") -> np.ndarray:
     if not np.all(np.isfinite(A)):
         raise ValueError(f"{name} contains NaN or inf")
     return A
+
+
+def controllable_rank(A, B, rel_tol: float = 1e-10) -> int:
+    """Rank of the controllability matrix ``[B, AB, ..., A^(n-1) B]``.
+
+    ``n - rank`` directions of the state cannot be moved by any input, so no feedback
+    ``u = K x`` changes their poles. Singular values below ``rel_tol`` times the largest count
+    as zero: at the AS800's station-keeping trims in 1-5 m/s of wind the smallest is above
+    3e-6 of the largest (rank 12); at the calm hover the two uncontrollable ones are 1e-21.
+
+    Raises
+    ------
+    ValueError
+        If ``A`` is not square, ``B`` has another row count, or either holds NaN or inf.
+    """
+    A = _square(A)
+    B = np.asarray(B, dtype=float)
+    if B.ndim != 2 or B.shape[0] != A.shape[0]:
+        raise ValueError(f"B must have {A.shape[0]} rows, got shape {B.shape}")
+    if not np.all(np.isfinite(B)):
+        raise ValueError("B contains NaN or inf")
+    blocks = [B]
+    for _ in range(A.shape[0] - 1):
+        blocks.append(A @ blocks[-1])
+    sv = np.linalg.svd(np.hstack(blocks), compute_uv=False)
+    if sv.size == 0 or sv[0] == 0.0:
+        return 0
+    return int(np.sum(sv > rel_tol * sv[0]))
 
 
 def _sub(A, idx, which: str) -> np.ndarray:
