@@ -78,6 +78,8 @@ def _validate(hp: dict[str, Any]) -> None:
     for key in ("learning_rate", "clip_range"):
         if key in hp:
             _schedule(hp[key])
+    if hp.get("policy", "MlpPolicy") not in POLICIES:
+        raise ValueError(f"policy must be one of {POLICIES}, got {hp.get('policy')!r}")
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
@@ -95,6 +97,22 @@ def _schedule(value):
                 from None
         return lambda progress_remaining: progress_remaining * start
     return float(value)
+
+
+#: Policies by name: SB3's own aliases pass through, ours are resolved here.
+POLICIES = ("MlpPolicy", "MirrorMlpPolicy")
+
+
+def policy_class(name: str):
+    """The ``policy`` hyperparameter: ``"MlpPolicy"`` (SB3's) or ``"MirrorMlpPolicy"``
+    (:class:`agents.symmetric.MirrorMlpPolicy`, mirror-symmetric)."""
+    if name == "MirrorMlpPolicy":
+        from .symmetric import MirrorMlpPolicy
+
+        return MirrorMlpPolicy
+    if name == "MlpPolicy":
+        return name
+    raise ValueError(f"policy must be one of {POLICIES}, got {name!r}")
 
 
 def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
@@ -282,7 +300,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
     else:
         venv = make_training_env(hp, seed)
         kwargs = _ppo_kwargs(hp)
-        model = PPO(hp.get("policy", "MlpPolicy"), venv, seed=seed, device="cpu",
+        model = PPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed, device="cpu",
                     policy_kwargs=_policy_kwargs(hp), tensorboard_log=str(run_dir / "tb"),
                     verbose=verbose, **kwargs)
 

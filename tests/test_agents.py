@@ -236,3 +236,58 @@ def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
     assert e["max_real"] == pytest.approx(max(p[0] for p in e["poles"]))
     assert (e["status"] == "pass") <= (e["max_real"] < 0)
     assert (e["residual"] > 1e-5) == (e["status"] == "no equilibrium")
+
+
+# ----------------------------------------------------------------------------- mirror policy
+def test_observation_mirror_is_the_reflection_of_the_physics():
+    from agents.symmetric import ACTION_MIRROR, OBS_MIRROR
+
+    (oi, os_), (ai, as_) = OBS_MIRROR, ACTION_MIRROR
+    S = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1.0])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        x = rng.normal(size=12)
+        x[:3] *= 10
+        w = 3 * rng.normal(size=3)
+        a = rng.uniform(-1, 1, 7)
+        o = observe64(x, (0, 0, 0), w, a)
+        o_m = observe64(S * x, (0, 0, 0), w * [1, -1, 1], a[ai] * as_)
+        np.testing.assert_allclose(o_m, o[oi] * os_, atol=1e-12)
+
+
+def test_mirror_policy_is_equivariant_and_survives_save_and_load(tmp_path):
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import PPO
+
+    from agents.symmetric import MirrorMlpPolicy
+
+    env = gym.make("airship_gym/StationKeeping-v0")
+    model = PPO(MirrorMlpPolicy, env, n_steps=64, batch_size=32, n_epochs=1, device="cpu",
+                seed=0, policy_kwargs={"log_std_init": -1.5})
+    model.learn(128)
+    p = model.policy
+    with th.no_grad():
+        p.log_std += th.arange(7.0) / 10  # make the two engines' noise differ
+    o = th.as_tensor(np.random.default_rng(0).normal(size=(8, 21)), dtype=th.float32)
+    d, d_m = p.get_distribution(o).distribution, p.get_distribution(p.mirror_obs(o)).distribution
+    th.testing.assert_close(d_m.mean, p.mirror_action(d.mean), rtol=0, atol=1e-6)
+    th.testing.assert_close(d_m.stddev, p.mirror_action(d.stddev).abs(), rtol=0, atol=1e-6)
+    th.testing.assert_close(p.predict_values(p.mirror_obs(o)), p.predict_values(o),
+                            rtol=0, atol=1e-5)
+    # a mirrored action is exactly as likely in the mirrored state
+    a = d.sample()
+    _, lp, _ = p.evaluate_actions(o, a)
+    _, lp_m, _ = p.evaluate_actions(p.mirror_obs(o), p.mirror_action(a))
+    th.testing.assert_close(lp_m, lp, rtol=0, atol=1e-4)
+    model.save(tmp_path / "m.zip")
+    loaded = PPO.load(tmp_path / "m.zip", device="cpu")
+    assert type(loaded.policy).__name__ == "MirrorMlpPolicy"
+    th.testing.assert_close(loaded.policy.get_distribution(o).distribution.mean, d.mean)
+
+
+def test_unknown_policy_name_is_rejected():
+    from agents.train_lib import load_hyperparams
+
+    with pytest.raises(ValueError, match="policy must be one of"):
+        load_hyperparams(overrides={"policy": "CnnPolicy"})

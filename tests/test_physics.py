@@ -122,6 +122,37 @@ def _relative_energy_drift(model, sol):
     return np.max(np.abs(e - e[0])) / (e[0] - e_min)
 
 
+#: The reflection y -> -y on the state [N, E, D, phi, theta, psi, u, v, w, p, q, r], the wind,
+#: and the action (engines swap; rudder, aileron, tail motor change sign).
+MIRROR_STATE = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1.0])
+MIRROR_WIND = np.array([1, -1, 1.0])
+
+
+def mirror_action(u):
+    return np.array([u[1], u[0], u[2], u[3], -u[4], -u[5], -u[6]])
+
+
+@pytest.mark.parametrize("formulation", ["kirchhoff", "paper"])
+def test_model_is_mirror_symmetric_about_its_xz_plane(formulation):
+    # Hull, X tail, engines at +/-y_e and the tail motor on the axis: reflecting the state,
+    # the wind and the action reflects the derivative, at any state (round-off only).
+    m = AirshipModel(formulation=formulation)
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        x = rng.normal(size=12)
+        u = np.concatenate([rng.uniform(0, 25, 2), rng.uniform(-1.5, 1.5, 1),
+                            rng.uniform(-0.4, 0.4, 3), rng.uniform(-5, 5, 1)])
+        w = 3.0 * rng.normal(size=3)
+        f = m.derivatives(x, u, w)
+        f_m = m.derivatives(MIRROR_STATE * x, mirror_action(u), MIRROR_WIND * w)
+        np.testing.assert_allclose(f_m, MIRROR_STATE * f, rtol=0, atol=1e-12 * (1 + abs(f).max()))
+    # and not trivially so: without swapping the engines (differential thrust yaws and rolls
+    # the other way) the reflection fails
+    u_wrong = mirror_action(u)[[1, 0, 2, 3, 4, 5, 6]]
+    f_m = m.derivatives(MIRROR_STATE * x, u_wrong, MIRROR_WIND * w)
+    assert np.abs(f_m - MIRROR_STATE * f).max() > 1e-3
+
+
 def test_kirchhoff_conserves_energy_in_free_tumbling():
     model = AirshipModel(P0, formulation="kirchhoff", aerodynamics="potential")
     sol = _tumble(model, TUMBLE0, 100.0)
