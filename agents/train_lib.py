@@ -268,7 +268,8 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
         ``torch.set_num_threads`` during training.
     """
     import torch
-    from stable_baselines3 import PPO
+
+    from .smooth_ppo import SmoothPPO
 
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -294,15 +295,15 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
         entry = json.loads(latest.read_text())
         venv = make_training_env(hp, seed + int(entry["timesteps"]),
                                  stats_path=run_dir / "checkpoints" / entry["vecnormalize"])
-        model = PPO.load(run_dir / "checkpoints" / entry["model"], env=venv, device="cpu",
-                         tensorboard_log=str(run_dir / "tb"))
+        model = SmoothPPO.load(run_dir / "checkpoints" / entry["model"], env=venv,
+                               device="cpu", tensorboard_log=str(run_dir / "tb"))
         resumed_from = int(model.num_timesteps)
     else:
         venv = make_training_env(hp, seed)
         kwargs = _ppo_kwargs(hp)
-        model = PPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed, device="cpu",
-                    policy_kwargs=_policy_kwargs(hp), tensorboard_log=str(run_dir / "tb"),
-                    verbose=verbose, **kwargs)
+        model = SmoothPPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed,
+                          device="cpu", policy_kwargs=_policy_kwargs(hp),
+                          tensorboard_log=str(run_dir / "tb"), verbose=verbose, **kwargs)
 
     evaluations: list = []
     callbacks = [_checkpoint_callback(run_dir, int(checkpoint_every))]

@@ -291,3 +291,70 @@ def test_unknown_policy_name_is_rejected():
 
     with pytest.raises(ValueError, match="policy must be one of"):
         load_hyperparams(overrides={"policy": "CnnPolicy"})
+
+
+# ----------------------------------------------------------------------------- smooth PPO
+def _tiny_smooth_ppo(coef, seed=0, **kwargs):
+    import gymnasium as gym
+
+    from agents.smooth_ppo import SmoothPPO
+
+    env = gym.make("airship_gym/StationKeeping-v0")
+    return SmoothPPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=seed,
+                     device="cpu", smoothness_coef=coef, smoothness_sigma=0.05, **kwargs)
+
+
+def test_smooth_ppo_without_the_penalty_is_sb3_ppo_exactly():
+    import gymnasium as gym
+    import torch as th
+    from stable_baselines3 import PPO
+
+    # (one after the other: SB3 seeds the global generators when a model is built)
+    a = _tiny_smooth_ppo(0.0)
+    a.learn(256)
+    b = PPO("MlpPolicy", gym.make("airship_gym/StationKeeping-v0"), n_steps=128,
+            batch_size=64, n_epochs=1, seed=0, device="cpu")
+    b.learn(256)
+    for pa, pb in zip(a.policy.parameters(), b.policy.parameters(), strict=True):
+        assert th.equal(pa, pb)
+
+
+def test_smoothness_phase_flattens_the_policy():
+    """The penalty is coef * sigma^2 * ||d mean / d o||_F^2 to first order; a strong one
+    must leave the policy flatter than the same run without it."""
+    import torch as th
+
+    o = th.as_tensor(np.random.default_rng(0).normal(size=(256, 21)), dtype=th.float32)
+
+    def steepness(model):
+        x = o.clone().requires_grad_(True)
+        mean = model.policy.get_distribution(x).distribution.mean
+        J = th.stack([th.autograd.grad(mean[:, k].sum(), x, retain_graph=True)[0]
+                      for k in range(7)], 1)
+        return float((J ** 2).sum((1, 2)).mean())
+
+    def steep_start(model):
+        # SB3 starts the mean almost flat (action head gain 0.01); make it steep
+        with th.no_grad():
+            model.policy.action_net.weight.mul_(100.0)
+        return model
+
+    # a large learning rate so that eight smoothness steps show
+    plain = steep_start(_tiny_smooth_ppo(0.0, learning_rate=1e-2))
+    plain.learn(512)
+    smooth = steep_start(_tiny_smooth_ppo(20.0, learning_rate=1e-2))
+    smooth.learn(512)
+    assert steepness(smooth) < 0.5 * steepness(plain)
+
+
+@pytest.mark.parametrize("kwargs, match", [({"smoothness_coef": -1.0}, "smoothness_coef"),
+                                           ({"smoothness_sigma": float("nan")}, "sigma"),
+                                           ({"smoothness_epochs": 0}, "epochs")])
+def test_smooth_ppo_rejects_bad_arguments(kwargs, match):
+    import gymnasium as gym
+
+    from agents.smooth_ppo import SmoothPPO
+
+    with pytest.raises(ValueError, match=match):
+        SmoothPPO("MlpPolicy", gym.make("airship_gym/StationKeeping-v0"), device="cpu",
+                  **kwargs)

@@ -1,0 +1,82 @@
+"""PPO with an auxiliary smoothness phase: a penalty on how fast the mean action changes with
+the observation.
+
+The closed-loop pole check asks for something the task reward cannot see: trained policies
+that hold the station well can still turn the lightly damped roll pendulum (damping 0.02-0.07)
+into a limit cycle of well under a degree, which costs about 1e-4 of reward per step. What such
+a limit cycle needs is a steep policy, a large gain ``d pi / d o`` acting through the 0.1 s
+sample period. The spatial smoothness term of CAPS (Mysore et al., "Regularizing Action
+Policies for Smooth Control with Reinforcement Learning", ICRA 2021) penalises exactly that:
+
+    L_S = coef * E_o || mean(o) - mean(o + sigma * n) ||^2,   n ~ N(0, I)
+
+on the (``VecNormalize``-scaled) observations of the rollout, ``E ||J n||^2 = ||J||_F^2`` to
+first order, so ``L_S ~ coef * sigma^2 * ||d mean / d o||_F^2``. It runs here as a separate
+phase after each PPO update (``smoothness_epochs`` passes over the rollout in PPO's
+minibatches, same optimizer and gradient clipping), the way phasic policy gradient runs its
+auxiliary phase, so the PPO update itself is SB3's unchanged. With ``smoothness_coef = 0`` the
+class is SB3's PPO exactly (nothing extra is drawn from any random generator).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from stable_baselines3 import PPO
+
+__all__ = ["SmoothPPO"]
+
+
+class SmoothPPO(PPO):
+    """SB3 PPO plus the smoothness phase described in the module docstring.
+
+    Parameters
+    ----------
+    smoothness_coef : float
+        ``coef`` of the penalty (0: plain PPO).
+    smoothness_sigma : float
+        Standard deviation of the observation perturbation, in normalised units.
+    smoothness_epochs : int
+        Passes over the rollout buffer per update.
+    *args, **kwargs
+        SB3 ``PPO`` arguments.
+    """
+
+    def __init__(self, *args, smoothness_coef: float = 0.0, smoothness_sigma: float = 0.05,
+                 smoothness_epochs: int = 1, **kwargs) -> None:
+        for name, v in (("smoothness_coef", smoothness_coef),
+                        ("smoothness_sigma", smoothness_sigma)):
+            if not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+        if isinstance(smoothness_epochs, bool) or not isinstance(smoothness_epochs, int) \
+                or smoothness_epochs < 1:
+            raise ValueError(f"smoothness_epochs must be a positive integer, got "
+                             f"{smoothness_epochs!r}")
+        self.smoothness_coef = float(smoothness_coef)
+        self.smoothness_sigma = float(smoothness_sigma)
+        self.smoothness_epochs = int(smoothness_epochs)
+        super().__init__(*args, **kwargs)
+
+    def smoothness_loss(self, obs: th.Tensor) -> th.Tensor:
+        """``coef * mean || mean(o) - mean(o + sigma n) ||^2`` for a batch of observations."""
+        dist = self.policy.get_distribution
+        clean = dist(obs).distribution.mean
+        noisy = dist(obs + self.smoothness_sigma * th.randn_like(obs)).distribution.mean
+        return self.smoothness_coef * ((clean - noisy) ** 2).sum(-1).mean()
+
+    def train(self) -> None:
+        super().train()
+        if self.smoothness_coef == 0.0:
+            return
+        self.policy.set_training_mode(True)
+        losses = []
+        for _ in range(self.smoothness_epochs):
+            for data in self.rollout_buffer.get(self.batch_size):
+                loss = self.smoothness_loss(data.observations)
+                self.policy.optimizer.zero_grad()
+                loss.backward()
+                th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
+                self.policy.optimizer.step()
+                losses.append(loss.item())
+        self.policy.set_training_mode(False)
+        self.logger.record("train/smoothness_loss", float(np.mean(losses)))
