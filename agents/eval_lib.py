@@ -11,7 +11,9 @@ of the CV to the station, ``e_h`` its horizontal and ``e_v`` its vertical part):
   steps flown (over t > 30 s for the ``*_after30`` variants);
 - ``thrust_Ns``: the thrust impulse ``sum (T_s + T_p + |T_t|) dt`` (N s), a proxy of the energy
   spent; ``saturated``: fraction of steps with any actuator command at a bound, per actuator in
-  ``saturated_by_actuator``;
+  ``saturated_by_actuator``; ``action_rate``: RMS change of the normalized command from one
+  step to the next (over the seven actuators and the steps flown), which shows actuator chatter
+  that barely moves the airship;
 - ``terminated``: whether the episode ended early; ``return``: the sum of rewards.
 """
 
@@ -36,6 +38,7 @@ METRICS = {
     "p95_horizontal": "p95 horizontal (m)", "p95_vertical": "p95 vertical (m)",
     "rms_horizontal_after30": "RMS horizontal after 30 s (m)",
     "thrust_Ns": "thrust impulse (N s)", "saturated": "saturated fraction",
+    "action_rate": "command change per step (RMS)",
     "termination_rate": "termination rate", "mean_return": "mean return",
 }
 
@@ -76,6 +79,9 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
     sat_any = np.zeros(n)
     sat_each = np.zeros((n, 7))
     ret = np.zeros(n)
+    da2 = np.zeros(n)
+    n_da = np.zeros(n)
+    a_last = None
     terminated = np.zeros(n, dtype=bool)
     diverged = np.zeros(n, dtype=bool)
     rec_states = [venv.states] if record else None
@@ -110,6 +116,10 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
         at_bound = np.abs(a) >= 1.0 - 1e-6
         sat_each += live[:, None] * at_bound
         sat_any += live & at_bound.any(axis=1)
+        if a_last is not None:
+            da2 += live * np.mean((a - a_last) ** 2, axis=1)
+            n_da += live
+        a_last = a
         ret += live * rew
         steps += live
         ended = live & (term | trunc)
@@ -141,6 +151,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
             "p95_vertical": float(np.percentile(ev_i, 95)),
             "rms_horizontal_after30": float(np.sqrt(np.mean(late_i**2))),
             "thrust_Ns": float(thrust[i]), "saturated": float(sat_any[i] / s),
+            "action_rate": float(np.sqrt(da2[i] / max(1.0, n_da[i]))),
             "saturated_by_actuator": dict(zip(ACTION_NAMES, (sat_each[i] / s).tolist(),
                                               strict=True)),
             "terminated": bool(terminated[i]), "diverged": bool(diverged[i]),

@@ -358,3 +358,24 @@ def test_smooth_ppo_rejects_bad_arguments(kwargs, match):
     with pytest.raises(ValueError, match=match):
         SmoothPPO("MlpPolicy", gym.make("airship_gym/StationKeeping-v0"), device="cpu",
                   **kwargs)
+
+
+def test_action_rate_metric_is_zero_for_a_still_command_and_two_for_full_chatter():
+    from agents.eval_lib import run_episodes
+
+    class Chatter:
+        name = "chatter"
+
+        def __init__(self):
+            self.k = 0
+
+        def act(self, obs):
+            self.k += 1
+            return np.full((len(obs), 7), 1.0 if self.k % 2 else -1.0)
+
+    specs = make_suite("smoke")[:2]
+    still = run_episodes(ConstantPolicy([-1, -1, 0, 0, 0, 0, 0]), specs, max_episode_steps=50)
+    assert all(e["action_rate"] == 0.0 for e in still["episodes"])
+    chat = run_episodes(Chatter(), specs, max_episode_steps=50)
+    for e in chat["episodes"]:
+        assert e["action_rate"] == pytest.approx(2.0, abs=1e-12)
