@@ -23,12 +23,19 @@ def bench_ppo_pendulum_default(timesteps: int = 16384, seed: int = 0,
 
 def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
                               torch_threads: int = 1) -> dict[str, float]:
-    """Timesteps/s of PPO with ``agents/hyperparams/ppo.yml`` on the batched env, and the share
-    of wall time spent stepping the environment."""
+    """Timesteps/s of PPO with ``agents/hyperparams/ppo.yml`` on the batched env (as
+    ``scripts/train.py`` runs it, smoothness phase included), and the share of wall time spent
+    stepping the environment."""
     import torch
-    from stable_baselines3 import PPO
 
-    from .train_lib import _policy_kwargs, _ppo_kwargs, load_hyperparams, make_training_env
+    from .smooth_ppo import SmoothPPO
+    from .train_lib import (
+        _policy_kwargs,
+        _ppo_kwargs,
+        load_hyperparams,
+        make_training_env,
+        policy_class,
+    )
 
     torch.set_num_threads(torch_threads)
     hp = load_hyperparams()
@@ -45,8 +52,8 @@ def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
 
     inner.step_wait = timed
     kwargs = _ppo_kwargs(hp)
-    model = PPO(hp["policy"], venv, seed=seed, device="cpu", policy_kwargs=_policy_kwargs(hp),
-                **kwargs)
+    model = SmoothPPO(policy_class(hp["policy"]), venv, seed=seed, device="cpu",
+                      policy_kwargs=_policy_kwargs(hp), **kwargs)
     t0 = time.perf_counter()
     model.learn(timesteps)
     wall = time.perf_counter() - t0
