@@ -11,8 +11,12 @@
 #
 # log_std_init -1.5 (initial action noise 0.22 of the half-range, not 0.37): holding station in
 # 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N; three runs with -1.0 ended in small limit
-# cycles at 1 m/s instead of an equilibrium, two with -1.5 passed the closed-loop check from
-# 1 m/s up (docs/agents.md, "How the configuration was chosen"). The shipped policy is seed 1.
+# cycles at 1 m/s instead of an equilibrium.
+# learning_rate lin_3e-4 (decays to 0) and smoothness_coef 1.0 (agents/smooth_ppo.py: a penalty
+# on the steepness of the mean action, run after each update): without the penalty, policies
+# that keep station well can chatter their commands from step to step at 1-3 m/s (vectoring
+# +/-80 deg while the airship moves by millimetres), which fails the closed-loop check.
+# docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1.
 airship_gym/StationKeeping-v0:
   n_envs: 32
   n_timesteps: !!float 2.0e7
@@ -22,11 +26,12 @@ airship_gym/StationKeeping-v0:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 3.0e-4
+  learning_rate: lin_3.0e-4
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
+  smoothness_coef: 1.0
   normalize:
     norm_obs: true
     norm_reward: true

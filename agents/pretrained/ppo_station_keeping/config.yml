@@ -10,7 +10,7 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: 0.0003
+  learning_rate: lin_3e-4
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
@@ -30,3 +30,4 @@ hyperparams:
     activation_fn: tanh
     log_std_init: -1.5
   env_kwargs: {}
+  smoothness_coef: 1.0
