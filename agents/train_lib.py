@@ -259,7 +259,9 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
     total_timesteps : int, optional
         Overrides ``n_timesteps``.
     resume : bool
-        Continue from ``checkpoints/latest.json`` if it exists (to the same total).
+        Continue from ``checkpoints/latest.json`` if it exists (to the same total). Without
+        it, a folder that already holds a run (a checkpoint or ``model.zip``) raises
+        ``ValueError`` rather than mixing two runs.
     checkpoint_every, eval_every : int
         Timesteps between checkpoints and between smoke-suite evaluations (``None``: none).
     progress_bar : bool
@@ -272,9 +274,12 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
     from .smooth_ppo import SmoothPPO
 
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
     cfg_path = run_dir / "config.yml"
     latest = run_dir / "checkpoints" / "latest.json"
+    if not resume and (latest.exists() or (run_dir / "model.zip").exists()):
+        raise ValueError(f"{run_dir} already holds a training run: resume it (--resume) or "
+                         "train into another folder")
+    run_dir.mkdir(parents=True, exist_ok=True)
     if resume and cfg_path.exists():
         cfg = yaml.safe_load(cfg_path.read_text())
         hp, seed, total = cfg["hyperparams"], int(cfg["seed"]), int(cfg["total_timesteps"])
@@ -322,7 +327,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
     atomic_write(run_dir / "vecnormalize.pkl", model.get_vec_normalize_env().save)
     save_checkpoint(model, run_dir)
     previous = {}
-    if (run_dir / "metrics.json").exists():
+    if resumed_from is not None and (run_dir / "metrics.json").exists():
         previous = json.loads((run_dir / "metrics.json").read_text())
     segments = previous.get("segments", []) + [
         {"from": start_steps, "to": done, "wall_seconds": wall}]

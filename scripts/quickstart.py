@@ -6,14 +6,20 @@ Usage::
     python scripts/quickstart.py                       # 6M timesteps, small suite
     python scripts/quickstart.py --timesteps 3e6 --suite full
 
-Writes into ``--out`` (default ``results/quickstart``): the run folder ``run/``, the
-evaluation ``evaluation.json`` / ``evaluation.md``, and ``closed_loop.json`` / ``.md`` /
-``pole_map.png``.
+Writes into ``--out`` (default ``results/quickstart``): the run folder ``run/`` (replaced if a
+previous quickstart left one), the evaluation ``evaluation.json`` / ``evaluation.md``, and
+``closed_loop.json`` / ``.md`` / ``pole_map.png``.
+
+The short run uses the committed hyperparameters except the learning-rate schedule: it keeps
+the starting rate 3e-4 instead of decaying it to zero, since a decay over only 6M timesteps
+slows the start of learning (0.51 TWR5 after 30 s on the `small` suite with the decay, against
+0.99 on the smoke suite at 6M timesteps in the committed 20M run).
 """
 
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -24,6 +30,9 @@ from agents.io import atomic_write_json, atomic_write_text
 from agents.policies import PPOPolicy, load_policy
 from agents.suites import SUITES
 from agents.train_lib import load_hyperparams, train
+
+#: Constant learning rate of the short run (the committed schedule decays it over the run).
+QUICK_LEARNING_RATE = 3.0e-4
 
 
 def main(argv=None) -> int:
@@ -38,7 +47,10 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
 
     print(f"[1/3] training PPO for {args.timesteps:,.0f} timesteps ...")
-    res = train(out / "run", load_hyperparams(), seed=args.seed,
+    if (out / "run").exists():
+        shutil.rmtree(out / "run")
+    hp = load_hyperparams(overrides={"learning_rate": QUICK_LEARNING_RATE})
+    res = train(out / "run", hp, seed=args.seed,
                 total_timesteps=int(args.timesteps), eval_every=None, progress_bar=True,
                 command=" ".join(["scripts/quickstart.py", *sys.argv[1:]]))
     print(f"      {res.timesteps:,} timesteps in {res.wall_seconds:.0f} s "

@@ -236,6 +236,13 @@ def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
     assert e["max_real"] == pytest.approx(max(p[0] for p in e["poles"]))
     assert (e["status"] == "pass") <= (e["max_real"] < 0)
     assert (e["residual"] > 1e-5) == (e["status"] == "no equilibrium")
+    # a second fresh run into the same folder is refused (nothing of the first is lost), and
+    # the metrics of a run count its own wall time only
+    with pytest.raises(ValueError, match="already holds a training run"):
+        train(tmp_path / "run", hp, seed=2, total_timesteps=2048, progress_bar=False)
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert len(metrics["segments"]) == 1
+    assert metrics["wall_seconds"] == pytest.approx(res.wall_seconds)
 
 
 # ----------------------------------------------------------------------------- mirror policy
