@@ -12,7 +12,7 @@ of the CV to the station, ``e_h`` its horizontal and ``e_v`` its vertical part):
 - ``thrust_Ns``: the thrust impulse ``sum (T_s + T_p + |T_t|) dt`` (N s), a proxy of the energy
   spent; ``saturated``: fraction of steps with any actuator command at a bound, per actuator in
   ``saturated_by_actuator``; ``action_rate``: RMS change of the normalized command from one
-  step to the next (over the seven actuators and the steps flown), which shows actuator chatter
+  step to the next (over the seven actuators and the steps flown), which shows actuator oscillation
   that barely moves the airship;
 - ``terminated``: whether the episode ended early; ``return``: the sum of rewards.
 """

@@ -14,8 +14,8 @@
 # cycles at 1 m/s instead of an equilibrium.
 # learning_rate lin_3e-4 (decays to 0) and smoothness_coef 1.0 (agents/smooth_ppo.py: a penalty
 # on the steepness of the mean action, run after each update): without the penalty, policies
-# that keep station well can chatter their commands from step to step at 1-3 m/s (vectoring
-# +/-80 deg while the airship moves by millimetres), which fails the closed-loop check.
+# that keep station well can oscillate their commands at 1-3 m/s (vectoring +/-78 deg, period
+# 1 s, while the airship moves by millimetres), which fails the closed-loop check.
 # docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1.
 airship_gym/StationKeeping-v0:
   n_envs: 32
