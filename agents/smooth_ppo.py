@@ -6,8 +6,8 @@ that hold the station well can still oscillate their commands in light wind (one
 vectoring by +/-78 deg with a period of 1 s, rolling the airship by 0.03 deg), which the
 action-rate term charges about 4e-4 per step. What such a limit cycle needs is a steep policy,
 a large gain ``d pi / d o`` acting through the 0.1 s sample period. The spatial smoothness
-term of CAPS (Mysore et al., "Regularizing Action
-Policies for Smooth Control with Reinforcement Learning", ICRA 2021) penalises exactly that:
+term of CAPS (Mysore et al., "Regularizing Action Policies for Smooth Control with
+Reinforcement Learning", ICRA 2021) penalises exactly that:
 
     L_S = coef * E_o || mean(o) - mean(o + sigma * n) ||^2,   n ~ N(0, I)
 
