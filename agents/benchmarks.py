@@ -28,14 +28,7 @@ def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
     stepping the environment."""
     import torch
 
-    from .smooth_ppo import SmoothPPO
-    from .train_lib import (
-        _policy_kwargs,
-        _ppo_kwargs,
-        load_hyperparams,
-        make_training_env,
-        policy_class,
-    )
+    from .train_lib import load_hyperparams, make_model, make_training_env
 
     torch.set_num_threads(torch_threads)
     hp = load_hyperparams()
@@ -51,9 +44,7 @@ def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
         return out
 
     inner.step_wait = timed
-    kwargs = _ppo_kwargs(hp)
-    model = SmoothPPO(policy_class(hp["policy"]), venv, seed=seed, device="cpu",
-                      policy_kwargs=_policy_kwargs(hp), **kwargs)
+    model = make_model(hp, venv, seed)
     t0 = time.perf_counter()
     model.learn(timesteps)
     wall = time.perf_counter() - t0

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import numpy as np
 import torch as th
-from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from airship_gym.dynamics import ACTION_NAMES
@@ -79,7 +78,6 @@ class MirrorMlpPolicy(ActorCriticPolicy):
                                  persistent=False)
             self.register_buffer(f"_{name}_sign", th.as_tensor(sign, dtype=th.float32),
                                  persistent=False)
-        assert isinstance(self.action_dist, DiagGaussianDistribution)
 
     # ------------------------------------------------------------------ mirror images
     def mirror_obs(self, obs: th.Tensor) -> th.Tensor:

@@ -36,7 +36,8 @@ from airship_gym.envs import ENV_ID
 
 from .io import append_jsonl, atomic_write, atomic_write_json, atomic_write_text, atomic_write_yaml
 
-__all__ = ["TrainResult", "load_hyperparams", "make_training_env", "train", "ACTIVATIONS"]
+__all__ = ["TrainResult", "load_hyperparams", "make_model", "make_training_env", "policy_class",
+           "train", "ACTIVATIONS", "POLICIES"]
 
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Keys of a hyperparameter block that are not PPO constructor arguments.
@@ -78,8 +79,7 @@ def _validate(hp: dict[str, Any]) -> None:
     for key in ("learning_rate", "clip_range"):
         if key in hp:
             _schedule(hp[key])
-    if hp.get("policy", "MlpPolicy") not in POLICIES:
-        raise ValueError(f"policy must be one of {POLICIES}, got {hp.get('policy')!r}")
+    policy_class(hp.get("policy", "MlpPolicy"))
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
@@ -113,6 +113,17 @@ def policy_class(name: str):
     if name == "MlpPolicy":
         return name
     raise ValueError(f"policy must be one of {POLICIES}, got {name!r}")
+
+
+def make_model(hp: dict[str, Any], venv, seed: int, **kwargs):
+    """The algorithm of the hyperparameters on ``venv``: :class:`agents.smooth_ppo.SmoothPPO`
+    (SB3's PPO when ``smoothness_coef`` is 0) with the named policy; ``kwargs`` go to it too
+    (``tensorboard_log``, ``verbose``)."""
+    from .smooth_ppo import SmoothPPO
+
+    return SmoothPPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed,
+                     device="cpu", policy_kwargs=_policy_kwargs(hp), **_ppo_kwargs(hp),
+                     **kwargs)
 
 
 def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
@@ -305,10 +316,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None, seed: 
         resumed_from = int(model.num_timesteps)
     else:
         venv = make_training_env(hp, seed)
-        kwargs = _ppo_kwargs(hp)
-        model = SmoothPPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed,
-                          device="cpu", policy_kwargs=_policy_kwargs(hp),
-                          tensorboard_log=str(run_dir / "tb"), verbose=verbose, **kwargs)
+        model = make_model(hp, venv, seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
 
     evaluations: list = []
     callbacks = [_checkpoint_callback(run_dir, int(checkpoint_every))]

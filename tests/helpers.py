@@ -1,4 +1,5 @@
-"""Small numerical helpers shared by the test files (no dynamics here)."""
+"""Small numerical helpers and the mirror reflection shared by the test files (no dynamics
+here)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,18 @@ def integrate_reference(model, x0, actions, wind, dt, rtol=1e-10, atol=1e-10):
         x = sol.y[:, -1]
         states.append(x)
     return np.array(states)
+
+
+#: The reflection y -> -y about the airship's x-z plane, on the state
+#: ``[N, E, D, phi, theta, psi, u, v, w, p, q, r]`` and on a NED wind.
+MIRROR_STATE = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1.0])
+MIRROR_WIND = np.array([1, -1, 1.0])
+
+
+def mirror_action(u):
+    """The reflection on an action (physical or normalized): the engines swap; rudder,
+    aileron and tail motor change sign."""
+    return np.array([u[1], u[0], u[2], u[3], -u[4], -u[5], -u[6]])
 
 
 def closest(values, target):

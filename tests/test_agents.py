@@ -27,6 +27,7 @@ from agents.suites import SUITES, make_suite
 from airship_gym import AirshipModel
 from airship_gym.dynamics import core
 from airship_gym.envs.observation import observe64
+from tests.helpers import MIRROR_STATE, MIRROR_WIND, mirror_action
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -250,7 +251,6 @@ def test_observation_mirror_is_the_reflection_of_the_physics():
     from agents.symmetric import ACTION_MIRROR, OBS_MIRROR
 
     (oi, os_), (ai, as_) = OBS_MIRROR, ACTION_MIRROR
-    S = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1.0])
     rng = np.random.default_rng(2)
     for _ in range(20):
         x = rng.normal(size=12)
@@ -258,7 +258,8 @@ def test_observation_mirror_is_the_reflection_of_the_physics():
         w = 3 * rng.normal(size=3)
         a = rng.uniform(-1, 1, 7)
         o = observe64(x, (0, 0, 0), w, a)
-        o_m = observe64(S * x, (0, 0, 0), w * [1, -1, 1], a[ai] * as_)
+        np.testing.assert_array_equal(a[ai] * as_, mirror_action(a))
+        o_m = observe64(MIRROR_STATE * x, (0, 0, 0), MIRROR_WIND * w, mirror_action(a))
         np.testing.assert_allclose(o_m, o[oi] * os_, atol=1e-12)
 
 

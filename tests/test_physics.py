@@ -12,7 +12,13 @@ from airship_gym import AirshipModel, AirshipParams, ConstantWind, Simulator
 from airship_gym.analysis import hover_pendulum_frequencies, linearize
 from airship_gym.dynamics import core
 from airship_gym.dynamics.layout import I_MBA
-from tests.helpers import closest, integrate_reference
+from tests.helpers import (
+    MIRROR_STATE,
+    MIRROR_WIND,
+    closest,
+    integrate_reference,
+    mirror_action,
+)
 
 P0 = AirshipParams.as800()
 U0 = np.zeros(7)
@@ -120,16 +126,6 @@ def _relative_energy_drift(model, sol):
     e = np.array([model.energy(y) for y in sol.y.T])
     assert np.max(np.abs(sol.y[4])) < math.radians(80)  # away from the Euler singularity
     return np.max(np.abs(e - e[0])) / (e[0] - e_min)
-
-
-#: The reflection y -> -y on the state [N, E, D, phi, theta, psi, u, v, w, p, q, r], the wind,
-#: and the action (engines swap; rudder, aileron, tail motor change sign).
-MIRROR_STATE = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, -1, 1, -1.0])
-MIRROR_WIND = np.array([1, -1, 1.0])
-
-
-def mirror_action(u):
-    return np.array([u[1], u[0], u[2], u[3], -u[4], -u[5], -u[6]])
 
 
 @pytest.mark.parametrize("formulation", ["kirchhoff", "paper"])
