@@ -64,6 +64,12 @@ def load_hyperparams(path: str | Path | None = None, env_id: str = ENV_ID,
             hp[key] = {**hp.get(key, {}), **value}
         else:
             hp[key] = value
+    for key, value in hp.items():  # YAML 1.1 reads "1e-4" and "2e7" as strings
+        if isinstance(value, str):
+            try:
+                hp[key] = float(value)
+            except ValueError:
+                pass
     _validate(hp)
     return hp
 

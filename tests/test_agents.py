@@ -301,6 +301,25 @@ def test_unknown_policy_name_is_rejected():
         load_hyperparams(overrides={"policy": "CnnPolicy"})
 
 
+def test_exponent_numbers_on_the_command_line_are_numbers():
+    """YAML 1.1 reads ``1e-4`` and ``1.6e7`` as strings; ``--set`` must take them as numbers."""
+    import importlib.util
+
+    from agents.train_lib import _schedule, load_hyperparams
+
+    spec = importlib.util.spec_from_file_location("train_script", ROOT / "scripts" / "train.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    sets = dict(script._override(t) for t in ("learning_rate=1e-4", "n_timesteps=1.6e7"))
+    assert sets == {"learning_rate": "1e-4", "n_timesteps": "1.6e7"}  # what PyYAML gives
+    hp = load_hyperparams(overrides=sets)
+    assert hp["learning_rate"] == 1e-4 and _schedule(hp["learning_rate"]) == 1e-4
+    assert hp["n_timesteps"] == 16_000_000
+    assert hp["policy"] == "MlpPolicy"  # other strings stay strings
+    with pytest.raises(ValueError, match="n_timesteps must be a positive integer"):
+        load_hyperparams(overrides={"n_timesteps": "1.5e-3"})
+
+
 # ----------------------------------------------------------------------------- smooth PPO
 def _tiny_smooth_ppo(coef, seed=0, **kwargs):
     import gymnasium as gym
