@@ -172,8 +172,11 @@ class ClosedLoop:
         traj = self.simulate(z0, steps)
         z_settled = traj[-1]
         drift = float(np.max(np.abs(traj[-11, :12] - z_settled[:12])))
-        tail = traj[-min(len(traj), int(round(100.0 / self.dt))):, :3]
-        amplitude = float(np.max(np.linalg.norm(tail - tail.mean(axis=0), axis=1)))
+        tail = traj[-min(len(traj), int(round(100.0 / self.dt))):]
+        amplitude = float(np.max(np.linalg.norm(tail[:, :3] - tail[:, :3].mean(axis=0),
+                                                axis=1)))
+        # half the peak-to-peak swing of each command over the same 100 s
+        action_amplitude = 0.5 * (tail[:, 12:].max(axis=0) - tail[:, 12:].min(axis=0))
         sol = least_squares(self.residual, z_settled, method="lm", xtol=1e-14, ftol=1e-14,
                             gtol=1e-14, max_nfev=4000)
         z = sol.x
@@ -183,7 +186,8 @@ class ClosedLoop:
             z, res_polished = z_settled, res_settled
         offset = float(np.linalg.norm(z[:3] - self.station))
         return {"z": z, "residual": res_polished, "residual_settled": res_settled,
-                "drift_last_second": drift, "settle_amplitude": amplitude, "offset": offset,
+                "drift_last_second": drift, "settle_amplitude": amplitude,
+                "settle_action_amplitude": action_amplitude.tolist(), "offset": offset,
                 "diverged": not np.all(np.isfinite(traj))}
 
     # ------------------------------------------------------------------ linearization
@@ -393,9 +397,12 @@ def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
                        + ", ".join(cl["saturated_at_edge"]) + " (the linearization says nothing)")
     if cl["equilibrium"]["residual"] > NO_EQUILIBRIUM:
         status = "no equilibrium"
-        reasons.append(f"the loop does not settle: residual {cl['equilibrium']['residual']:.1e}"
-                       f", still moving {cl['equilibrium']['settle_amplitude']:.2f} m about its "
-                       "mean over the last 100 s")
+        eq = cl["equilibrium"]
+        swing = np.asarray(eq["settle_action_amplitude"])
+        k = int(np.argmax(swing))
+        reasons.append(f"the loop does not settle: residual {eq['residual']:.1e}, still moving "
+                       f"{eq['settle_amplitude']:.2f} m about its mean over the last 100 s, "
+                       f"commands swinging by up to +/-{swing[k]:.3f} ({ACTION_NAMES[k]})")
     if symmetric:
         reasons.append("heading symmetry of calm air: one pole at s = 0 (turning the scene "
                        "about the station)")

@@ -26,7 +26,7 @@ from agents.policies import ConstantPolicy
 from agents.suites import SUITES, make_suite
 from airship_gym import AirshipModel
 from airship_gym.dynamics import core
-from airship_gym.envs.observation import observe64
+from airship_gym.envs.observation import I_PREV, observe64
 from tests.helpers import MIRROR_STATE, MIRROR_WIND, mirror_action
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -163,6 +163,31 @@ def test_closed_loop_is_the_same_for_every_wind_direction(lqr):
              for e in rep["cases"]]
     for p in poles[1:]:
         np.testing.assert_allclose(p, poles[0], atol=1e-5)
+
+
+class _ChatteringVectoring:
+    """Engines off, surfaces centred, and the vectoring flipping: +0.5 after a negative
+    command, -0.5 after a non-negative one. ``a = -0.5 sign(a)`` has no solution, so the loop
+    has no equilibrium, the vectoring swings by exactly +/-0.5 and nothing else moves."""
+
+    def __init__(self):
+        self.base = ConstantPolicy([-1, -1, 0, 0, 0, 0, 0])
+
+    def act(self, obs):
+        a = np.array(self.base.act(obs), dtype=np.float64)
+        a[..., 2] = np.where(np.asarray(obs)[..., I_PREV + 2] < 0, 0.5, -0.5)
+        return a
+
+
+def test_a_loop_that_keeps_moving_is_reported_with_its_command_swing():
+    rep = check_policy(_ChatteringVectoring(), [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))],
+                       settle_seconds=120)  # the swing is measured over the last 100 s
+    e = rep["cases"][0]["policy"]
+    assert e["status"] == "no equilibrium"
+    assert e["residual"] > 0.1
+    np.testing.assert_allclose(e["settle_action_amplitude"][2], 0.5, rtol=0, atol=1e-9)
+    assert [e["settle_action_amplitude"][k] for k in (0, 1, 3, 4, 5, 6)] == [0.0] * 6
+    assert any("swinging by up to +/-0.500 (vectoring)" in r for r in e["reasons"])
 
 
 def test_calm_air_reports_saturation_and_the_heading_symmetry(lqr):
