@@ -33,6 +33,7 @@ from scipy.linalg import solve_continuous_are
 from airship_gym import AirshipModel
 from airship_gym.analysis.linearize import linearize
 from airship_gym.analysis.trim import trim_station_keeping
+from airship_gym.envs.actions import physical_to_action
 from airship_gym.envs.observation import DEFAULT_SCALES
 
 __all__ = ["LQRPolicy", "TrimHoldPolicy", "decode_observation", "virtual_to_physical",
@@ -233,9 +234,8 @@ class LQRPolicy:
     def act_unclipped(self, obs: np.ndarray) -> np.ndarray:
         """The command in normalized units before clipping to [-1, 1]."""
         obs = np.asarray(obs)
-        u = self.physical_action(obs)
-        lo, hi = self.model.action_low, self.model.action_high
-        a = 2.0 * (u - lo) / (hi - lo) - 1.0
+        a = physical_to_action(self.physical_action(obs), self.model.action_low,
+                               self.model.action_high, clip=False)
         return a[0] if obs.ndim == 1 else a
 
     def act(self, obs: np.ndarray) -> np.ndarray:

@@ -164,10 +164,45 @@ def test_action_mapping_hits_the_physical_bounds():
     assert np.array_equal(action_to_physical(-np.ones(7)), low)
     assert np.array_equal(action_to_physical(np.ones(7)), high)
     mid = action_to_physical(np.zeros(7))
-    assert mid[0] == mid[1] == 12.5 and mid[2] == 0.0 and mid[6] == 0.0
+    # half propeller speed is a quarter of the engines' 25 N; the rest maps to its middle
+    assert mid[0] == mid[1] == 6.25 and mid[2] == 0.0 and mid[6] == 0.0
+    assert mid[3] == mid[4] == mid[5] == 0.0
     a = np.random.default_rng(0).uniform(-1, 1, (50, 7))
     assert np.allclose(physical_to_action(action_to_physical(a)), a, atol=1e-14)
     assert np.array_equal(action_to_physical(np.full(7, 3.0)), high)  # clipped
+
+
+def test_engines_are_commanded_by_propeller_speed():
+    """Thrust = 25 N ((a + 1) / 2)^2: 0.23 N (the station at 1 m/s) at a = -0.808, zero slope
+    at the stop, the slope 25 N * s of the speed fraction s elsewhere; other entries affine."""
+    low, high = airship_gym.AirshipModel().action_low, airship_gym.AirshipModel().action_high
+    a = np.zeros(7)
+    a[:2] = 2 * np.sqrt(0.23 / 25.0) - 1
+    assert a[0] == pytest.approx(-0.80817, abs=1e-5)
+    assert action_to_physical(a)[:2] == pytest.approx([0.23, 0.23], rel=1e-12)
+    h = 1e-6
+    for a0, slope in ((-1.0, 0.0), (0.0, 12.5), (1.0, 25.0), (-0.80817, 25 * 0.095915)):
+        for side in (-1, 1):  # one-sided differences: the clip at -1 has no kink
+            b = np.zeros(7)
+            b[0] = a0
+            c = b.copy()
+            c[0] = a0 + side * h
+            d = (action_to_physical(c)[0] - action_to_physical(b)[0]) / (side * h)
+            if not (a0 == 1.0 and side == 1):  # past the top stop the thrust stays at 25 N
+                assert d == pytest.approx(slope, abs=2e-5), (a0, side)
+    lin = np.linspace(-1, 1, 9)
+    b = np.zeros((9, 7))
+    b[:, 3] = lin
+    b[:, 6] = lin
+    u = action_to_physical(b)
+    np.testing.assert_allclose(u[:, 3], low[3] + (lin + 1) / 2 * (high[3] - low[3]), atol=1e-15)
+    np.testing.assert_allclose(u[:, 6], lin * 5.0, atol=1e-15)
+    # unclipped inverse: monotonic through the stop (odd extension of the square root)
+    u = np.zeros((3, 7))
+    u[:, 0] = [-0.25, 0.0, 0.25]
+    raw = physical_to_action(u, low, high, clip=False)[:, 0]
+    np.testing.assert_allclose(raw, [-1.2, -1.0, -0.8], atol=1e-14)
+    assert physical_to_action(u, low, high)[0, 0] == -1.0
 
 
 def test_action_mapping_rejects_nan():

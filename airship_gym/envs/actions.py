@@ -1,28 +1,39 @@
 """Mapping between the normalized action in [-1, 1] and the physical actuator commands.
 
-The environments' action space is ``Box(-1, 1, (7,))``; entry ``i`` maps affinely onto the
-physical range ``[low_i, high_i]`` of the model (:attr:`AirshipModel.action_low`,
-:attr:`AirshipModel.action_high`)::
+The environments' action space is ``Box(-1, 1, (7,))``. The two engines are commanded by
+propeller speed, the way a throttle commands them, and their static thrust goes with its
+square; every other entry maps affinely onto the physical range ``[low_i, high_i]`` of the
+model (:attr:`AirshipModel.action_low`, :attr:`AirshipModel.action_high`). With
+``s_i = (clip(a_i, -1, 1) + 1) / 2``::
 
-    u_i = low_i + (clip(a_i, -1, 1) + 1) / 2 * (high_i - low_i)
+    u_i = low_i + s_i**2 (high_i - low_i)      i = 0, 1 (engines: s_i is the speed fraction)
+    u_i = low_i + s_i    (high_i - low_i)      otherwise
 
 For the AS800 defaults:
 
-===  ====================  =================  ====================
-idx  actuator              -1 .. +1           unit
-===  ====================  =================  ====================
-0    starboard thrust      0 .. 25            N
-1    port thrust           0 .. 25            N
+===  ====================  =================  ========================================
+idx  actuator              -1 .. +1           physical command
+===  ====================  =================  ========================================
+0    starboard engine      0 .. 25 N          thrust ``25 s_0**2`` N
+1    port engine           0 .. 25 N          thrust ``25 s_1**2`` N
 2    vectoring angle       -pi/2 .. +pi/2     rad (0 fwd, +pi/2 up)
 3    elevator              -25 .. +25 deg     rad
 4    rudder                -25 .. +25 deg     rad
 5    aileron               -25 .. +25 deg     rad
 6    tail motor thrust     -5 .. +5           N (+ to starboard)
-===  ====================  =================  ====================
+===  ====================  =================  ========================================
 
-so ``a = 0`` is half thrust on both engines, thrust forward, fins neutral, tail motor off; the
-engines are off at ``a_0 = a_1 = -1``. Values outside [-1, 1] are clipped; NaN or inf raise
-``ValueError``.
+so ``a = 0`` is half speed (a quarter of the maximum thrust, 6.25 N) on both engines, thrust
+forward, fins neutral, tail motor off; the engines are off at ``a_0 = a_1 = -1``. Values
+outside [-1, 1] are clipped; NaN or inf raise ``ValueError``.
+
+Why the square: holding station in 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N. With
+thrust proportional to the command, that is within 2 % of the range of the engines' stop, the
+command's resolution is coarse there and the least command swing hits the bound; policies then
+settle into small limit cycles instead of an equilibrium. With the speed command, 0.23 N on
+one engine is ``a = -0.81``, and the thrust gain ``d u / d a = (high - low) s`` falls with the
+thrust, a schedule with the wind built into the actuator (at 5 m/s, 2.9 N per engine, it is
+about that of the affine map). At ``a = -1`` the map has zero slope on both sides of the clip.
 """
 
 from __future__ import annotations
@@ -34,7 +45,10 @@ from ..dynamics.layout import N_ACTIONS, action_bounds
 from ..params import AirshipParams
 from ..validation import as_finite_array
 
-__all__ = ["action_to_physical", "default_action_bounds", "physical_to_action"]
+__all__ = ["SPEED_COMMANDED", "action_to_physical", "default_action_bounds", "physical_to_action"]
+
+#: Entries commanded by propeller speed (thrust ~ speed squared): the two engines.
+SPEED_COMMANDED = (0, 1)
 
 _DEFAULT_BOUNDS: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -69,7 +83,10 @@ def to_physical_into(a, low, high, a_clipped, u):
         ai = a[i]
         ai = -1.0 if ai < -1.0 else (1.0 if ai > 1.0 else ai)
         a_clipped[i] = ai
-        u[i] = low[i] + (ai + 1.0) * 0.5 * (high[i] - low[i])
+        f = (ai + 1.0) * 0.5
+        if i == 0 or i == 1:  # SPEED_COMMANDED
+            f = f * f
+        u[i] = low[i] + f * (high[i] - low[i])
 
 
 def action_to_physical(action, low=None, high=None) -> np.ndarray:
@@ -89,15 +106,25 @@ def action_to_physical(action, low=None, high=None) -> np.ndarray:
     """
     lo, hi = _bounds(low, high)
     a = np.clip(as_finite_array(action, "action", N_ACTIONS), -1.0, 1.0)
-    return lo + (a + 1.0) * 0.5 * (hi - lo)
+    f = (a + 1.0) * 0.5
+    f[..., SPEED_COMMANDED] **= 2
+    return lo + f * (hi - lo)
 
 
-def physical_to_action(u, low=None, high=None) -> np.ndarray:
-    """The inverse of :func:`action_to_physical`: ``2 (u - low) / (high - low) - 1``.
+def physical_to_action(u, low=None, high=None, clip: bool = True) -> np.ndarray:
+    """The inverse of :func:`action_to_physical`: ``2 f - 1`` with ``f = (u - low) / (high -
+    low)``, and ``f = sqrt((u - low) / (high - low))`` for the engines.
 
     Commands outside the physical range map outside [-1, 1] and are clipped (the actuators
-    saturate there anyway). Raises ``ValueError`` for a wrong shape or NaN/inf.
+    saturate there anyway); with ``clip=False`` they are not, and an engine command below its
+    range maps by the odd extension of the square root, ``f = -sqrt(-(u - low) / (high -
+    low))`` (monotonic, so how far past the bound a controller asks stays visible). Raises
+    ``ValueError`` for a wrong shape or NaN/inf.
     """
     lo, hi = _bounds(low, high)
     u = as_finite_array(u, "u", N_ACTIONS)
-    return np.clip(2.0 * (u - lo) / (hi - lo) - 1.0, -1.0, 1.0)
+    f = (u - lo) / (hi - lo)
+    e = f[..., SPEED_COMMANDED]
+    f[..., SPEED_COMMANDED] = np.sign(e) * np.sqrt(np.abs(e))
+    a = 2.0 * f - 1.0
+    return np.clip(a, -1.0, 1.0) if clip else a

@@ -15,9 +15,10 @@ term                formula                                                defau
 ``termination``     ``-w_termination`` on the step that terminates         20.0
 ==================  =====================================================  ==============
 
-``f_s = (a_0 + 1) / 2`` and ``f_p = (a_1 + 1) / 2`` are the engine thrusts as fractions of the
-maximum, ``f_t = |a_6|`` the tail motor's; ``(a_i - a_prev,i)^2 / 28`` averages the squared
-change over the 7 entries, each at most 4.
+``f_s = (a_0 + 1) / 2`` and ``f_p = (a_1 + 1) / 2`` are the engines' propeller speeds as
+fractions of the maximum (so ``f_s^2``, ``f_p^2`` are their thrust fractions,
+:mod:`airship_gym.envs.actions`), ``f_t = |a_6|`` the tail motor's thrust fraction;
+``(a_i - a_prev,i)^2 / 28`` averages the squared change over the 7 entries, each at most 4.
 
 The position term is 1 at the station, 0.5 on the radius and still decreasing outside it
 (0.17 at 25 m, 0.09 at 50 m): it always pays to move towards the centre, so a policy cannot

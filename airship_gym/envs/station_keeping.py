@@ -73,14 +73,15 @@ class StationKeepingEnv(gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (7,), float32)``, mapped affinely onto the physical range of each actuator
-    (:func:`airship_gym.envs.actions.action_to_physical`). Values outside [-1, 1] are clipped;
-    NaN or inf raise ``ValueError``.
+    ``Box(-1, 1, (7,), float32)``, mapped onto the physical range of each actuator
+    (:func:`airship_gym.envs.actions.action_to_physical`): the engines are commanded by
+    propeller speed, thrust ``25 N ((a + 1) / 2)^2``, every other entry affinely. Values
+    outside [-1, 1] are clipped; NaN or inf raise ``ValueError``.
 
     | Num | Action                                   | Min (-1) | Max (+1) | Unit |
     |-----|------------------------------------------|----------|----------|------|
-    | 0   | starboard engine thrust                  | 0        | 25       | N    |
-    | 1   | port engine thrust                       | 0        | 25       | N    |
+    | 0   | starboard engine (speed; thrust shown)   | 0        | 25       | N    |
+    | 1   | port engine (speed; thrust shown)        | 0        | 25       | N    |
     | 2   | common vectoring angle (0 fwd, +90 up)   | -90      | 90       | deg  |
     | 3   | elevator                                 | -25      | 25       | deg  |
     | 4   | rudder                                   | -25      | 25       | deg  |
