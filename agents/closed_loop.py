@@ -19,7 +19,8 @@ mean of the ``VecNormalize``-scaled observation, clipped to [-1, 1]). The check
    for the one-step action memory);
 3. compares them with the open-loop poles at the station-keeping trim for the same wind
    (:func:`airship_gym.analysis.trim_station_keeping`), and with the LQR closed loop;
-4. verifies the linearization against a small perturbation simulated on the nonlinear loop.
+4. verifies the linearization against small perturbations simulated on the nonlinear loop (1 deg
+   of pitch with 0.1 m/s of sway, and a tenth of that: a right Jacobian makes the error shrink).
 
 Pass: every closed-loop pole has ``Re s < 0``, except the heading symmetry of calm air (an
 eigenvalue ``mu = 1`` along the rotation of the whole scene about the station, heading and
@@ -326,23 +327,28 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
     if getattr(p, "obs_mean", None) is not None:
         zn = (o - p.obs_mean) / np.sqrt(p.obs_var + p.epsilon)
         clipped_obs = [OBS_NAMES[i] for i in np.flatnonzero(np.abs(zn) >= p.clip_obs)]
-    # linear prediction against the nonlinear loop: 1 deg pitch, 0.1 m/s sway
-    dz = np.zeros(19)
-    dz[4] = math.radians(1.0)
-    dz[7] = 0.1
+    # linear prediction against the nonlinear loop: 1 deg pitch, 0.1 m/s sway, and a tenth of
+    # that (where the Jacobian is right, the error of the linear prediction shrinks with it)
     n = int(round(verify_seconds / loop.dt))
-    nonlin = loop.simulate(z + dz, n) - z
-    lin = [dz]
-    for _ in range(n):
-        lin.append(M @ lin[-1])
-    lin = np.array(lin)
-    err = float(np.sqrt(np.mean((nonlin[:, :12] - lin[:, :12]) ** 2))
-                / max(1e-12, np.sqrt(np.mean(lin[:, :12] ** 2))))
+    errs = []
+    for scale in (1.0, 0.1):
+        dz = np.zeros(19)
+        dz[4] = math.radians(1.0) * scale
+        dz[7] = 0.1 * scale
+        nonlin = loop.simulate(z + dz, n) - z
+        lin = [dz]
+        for _ in range(n):
+            lin.append(M @ lin[-1])
+        lin = np.array(lin)
+        errs.append(float(np.sqrt(np.mean((nonlin[:, :12] - lin[:, :12]) ** 2))
+                          / max(1e-12, np.sqrt(np.mean(lin[:, :12] ** 2)))))
+    err = errs[0]
     return {"z": z, "equilibrium": {k: v for k, v in eq.items() if k != "z"},
             "mu": mu, "s": s, "modes": _mode_rows(s, vecs), "saturated": saturated,
             "saturated_at_edge": edge,
             "raw_action": None if raw is None else raw.tolist(),
             "clipped_observations": clipped_obs, "linearization_rms_error": err,
+            "linearization_rms_error_tenth": errs[1],
             "eigvecs": vecs}
 
 
@@ -457,7 +463,9 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
                            "saturated_at_edge": cl["saturated_at_edge"],
                            "raw_action": cl["raw_action"],
                            "clipped_observations": cl["clipped_observations"],
-                           "linearization_rms_error": cl["linearization_rms_error"], **v}
+                           "linearization_rms_error": cl["linearization_rms_error"],
+                           "linearization_rms_error_tenth": cl["linearization_rms_error_tenth"],
+                           **v}
         out.append(entry)
     statuses = [e["policy"]["status"] for e in out]
     return {"policy": getattr(policy, "name", "policy"), "dt": dt, "cases": out,
@@ -477,14 +485,15 @@ def _cplx(v) -> list[list[float]]:
 def summary_table(report: dict) -> str:
     """Markdown table: one row per wind."""
     lines = ["| wind | status | max Re s (1/s) | min damping | offset (m) | residual | "
-             "lin. error | LQR max Re s | notes |", "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+             "lin. error (tenth) | LQR max Re s | notes |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---|"]
     for e in report["cases"]:
         p = e["policy"]
         lq = e.get("lqr")
         lines.append(
             f"| {e['direction']} {e['speed']:g} m/s | {p['status']} | {p['max_real']:.3f} | "
             f"{p['min_zeta']:.3f} | {p['offset']:.2f} | {p['residual']:.1e} | "
-            f"{p['linearization_rms_error']:.1e} | "
+            f"{p['linearization_rms_error']:.1e} ({p['linearization_rms_error_tenth']:.1e}) | "
             f"{'-' if lq is None else format(lq['max_real'], '.3f')} | "
             f"{'; '.join(p['reasons']) or '-'} |")
     s = report["summary"]

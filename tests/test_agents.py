@@ -151,6 +151,8 @@ def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
     assert e["status"] == "pass"
     assert e["residual"] < 1e-8
     assert e["linearization_rms_error"] < 0.05
+    # the error is the nonlinearity's: a tenth of the perturbation, about a tenth of the error
+    assert e["linearization_rms_error_tenth"] < 0.2 * e["linearization_rms_error"]
     assert e["max_real"] < 0
     assert rep["cases"][0]["open_loop"]["trim_saturated"] == []
 
