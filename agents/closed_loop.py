@@ -6,7 +6,7 @@ normalized action, which the observation contains),
     o_k = observe(x_k, a_{k-1}),   a_k = pi(o_k),   x_{k+1} = Phi(x_k, u(a_k))
 
 with ``Phi`` the model's RK4 step over ``dt`` (the same compiled function the environments
-call), ``u`` the affine map to physical commands and ``pi`` the policy (for PPO: the Gaussian
+call), ``u`` the env's map to physical commands and ``pi`` the policy (for PPO: the Gaussian
 mean of the ``VecNormalize``-scaled observation, clipped to [-1, 1]). The check
 
 1. finds the closed-loop equilibrium ``z* = (x*, a*)`` (``f(x*, u(a*)) = 0`` and
