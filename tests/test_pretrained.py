@@ -42,7 +42,7 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
     """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
     keeps wandering about the station (the engines cannot push backwards, and at the calm hover
     no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passes
-    at every wind from 2 to 5 m/s; at 1 m/s the loop settles into a small limit cycle."""
+    at every windy point, 1 to 5 m/s."""
     rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
     for case in rep["cases"]:
         p = case["policy"]
@@ -54,12 +54,14 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
         assert p["status"] == "pass", (case["direction"], case["speed"], p["reasons"])
         assert p["residual"] < 1e-5
         assert p["max_real"] < 0
-        assert p["linearization_rms_error"] < 0.2  # 14 % at 2.5 m/s, 9 % at 5 m/s
+        assert p["linearization_rms_error"] < 0.2  # 4.9 % at 2.5 m/s, 8.6 % at 5 m/s
+        assert p["linearization_rms_error_tenth"] < 0.25 * p["linearization_rms_error"]
+        assert p["saturated"] == []
     shipped = json.loads((FOLDER / "closed_loop.json").read_text())
     by_speed = {(c["direction"], c["speed"]): c["policy"]["status"] for c in shipped["cases"]}
     assert by_speed[("calm", 0.0)] == "no equilibrium"
     assert all(by_speed[(d, s)] == "pass" for d in ("headwind", "quartering", "crosswind")
-               for s in (2.0, 3.0, 4.0, 5.0))
+               for s in (1.0, 2.0, 3.0, 4.0, 5.0))
 
 
 def test_shipped_report_matches_a_fresh_evaluation(policy):

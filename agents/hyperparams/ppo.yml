@@ -16,7 +16,8 @@
 # on the steepness of the mean action, run after each update): without the penalty, policies
 # that keep station well can oscillate their commands at 1-3 m/s (vectoring +/-78 deg, period
 # 1 s, while the airship moves by millimetres), which fails the closed-loop check.
-# docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1.
+# docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1
+# (since the engines are commanded by propeller speed, it passes the check at every windy point).
 airship_gym/StationKeeping-v0:
   n_envs: 32
   n_timesteps: !!float 2.0e7

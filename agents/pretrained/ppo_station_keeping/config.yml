@@ -10,11 +10,12 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_3e-4
+  learning_rate: lin_3.0e-4
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
   max_grad_norm: 0.5
+  smoothness_coef: 1.0
   normalize:
     norm_obs: true
     norm_reward: true
@@ -30,4 +31,3 @@ hyperparams:
     activation_fn: tanh
     log_std_init: -1.5
   env_kwargs: {}
-  smoothness_coef: 1.0
