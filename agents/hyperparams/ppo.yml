@@ -6,8 +6,8 @@
 # "leaky_relu"), and `env_kwargs` goes to the environment.
 #
 # Batch sizes are chosen for a 2-core CPU: 32 airships per rollout in one compiled call,
-# 8192 samples per update, minibatches of 2048, 5 epochs: 11x the timesteps/s of SB3's defaults
-# on Pendulum-v1 measured in the same run (13.3k against 1.2k; the smoothness phase costs 15 %).
+# 8192 samples per update, minibatches of 2048, 5 epochs: 12x the timesteps/s of SB3's defaults
+# on Pendulum-v1 measured in the same run (21.2k against 1.77k; the smoothness phase costs 15 %).
 #
 # log_std_init -1.5 (initial action noise 0.22 of the half-range, not 0.37): holding station in
 # 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N; three runs with -1.0 ended in small limit
