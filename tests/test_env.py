@@ -205,6 +205,33 @@ def test_engines_are_commanded_by_propeller_speed():
     assert physical_to_action(u, low, high)[0, 0] == -1.0
 
 
+def test_env_and_vector_env_fly_the_mapped_command():
+    """The compiled steps use the same action map as ``action_to_physical``: one env step and
+    one vector-env step equal the simulator's step under the mapped physical command."""
+    from airship_gym import ConstantWind, Simulator
+    from airship_gym.vector import StationKeepingVectorEnv
+
+    a = np.array([-0.5, 0.2, 0.3, -0.2, 0.1, 0.4, -0.6], dtype=np.float32)
+    u = action_to_physical(a)
+    assert u[0] == pytest.approx(25.0 * 0.25**2) and u[1] == pytest.approx(25.0 * 0.6**2)
+    wind = np.array([-2.0, 1.0, 0.0])
+    env = gym.make(ENV_ID).unwrapped
+    env.reset(seed=0, options={"wind_ned": wind})
+    x0 = env.state.copy()
+    env.step(a)
+    sim = Simulator(env.model, ConstantWind(wind), state=x0)
+    sim.step(u)
+    np.testing.assert_allclose(env.state, sim.state, rtol=0, atol=1e-12)
+    venv = StationKeepingVectorEnv(num_envs=2)
+    venv.reset(seed=0, options={"wind_ned": wind})
+    xv = venv.states.copy()
+    venv.step(np.tile(a, (2, 1)))
+    for i in range(2):
+        sim = Simulator(env.model, ConstantWind(wind), state=xv[i])
+        sim.step(u)
+        np.testing.assert_allclose(venv.states[i], sim.state, rtol=0, atol=1e-12)
+
+
 def test_action_mapping_rejects_nan():
     with pytest.raises(ValueError, match="NaN"):
         action_to_physical([0, 0, np.nan, 0, 0, 0, 0])
