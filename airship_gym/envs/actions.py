@@ -49,6 +49,9 @@ __all__ = ["SPEED_COMMANDED", "action_to_physical", "default_action_bounds", "ph
 
 #: Entries commanded by propeller speed (thrust ~ speed squared): the two engines.
 SPEED_COMMANDED = (0, 1)
+#: The same as a mask over the action (read by the compiled kernel as a constant).
+_SPEED_MASK = np.isin(np.arange(N_ACTIONS), SPEED_COMMANDED)
+_SPEED_MASK.setflags(write=False)
 
 _DEFAULT_BOUNDS: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -84,7 +87,7 @@ def to_physical_into(a, low, high, a_clipped, u):
         ai = -1.0 if ai < -1.0 else (1.0 if ai > 1.0 else ai)
         a_clipped[i] = ai
         f = (ai + 1.0) * 0.5
-        if i == 0 or i == 1:  # SPEED_COMMANDED
+        if _SPEED_MASK[i]:
             f = f * f
         u[i] = low[i] + f * (high[i] - low[i])
 
