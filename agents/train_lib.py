@@ -69,7 +69,7 @@ log = logging.getLogger(__name__)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Keys of a hyperparameter block that are not PPO constructor arguments.
 _NON_PPO = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "policy_kwargs",
-            "uncertainty_ramp"}
+            "uncertainty_ramp", "init_from"}
 #: Keys whose mapping values are merged with the block's, not replaced, by overrides.
 _MERGED = ("normalize", "policy_kwargs", "env_kwargs")
 
@@ -261,6 +261,10 @@ def _validate(hp: dict[str, Any]) -> None:
                              or not 0 < ramp <= 1):
         raise ValueError(f"hyperparameter uncertainty_ramp must be a number in (0, 1] (the "
                          f"fraction of the run the curriculum widens over), got {ramp!r}")
+    src = hp.get("init_from")
+    if src is not None and not (isinstance(src, str) and src):
+        raise ValueError("hyperparameter init_from must be a pretrained policy name or a run "
+                         f"folder (a non-empty string), got {src!r}")
     for key in ("ent_coef", "vf_coef", "max_grad_norm", "smoothness_coef", "smoothness_sigma"):
         v = hp.get(key, 0.0)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
@@ -943,6 +947,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
             venv = make_training_env(hp, seed)
             model = make_model(hp, venv, seed, tensorboard_log=str(run_dir / "tb"),
                                verbose=verbose)
+            _warm_start(model, hp)
             atomic_write_yaml(cfg_path, cfg)
             _record_start(run_dir, command, first=True)
             return _run(run_dir, model, venv, progress, None, None, seed, checkpoint_every,
@@ -953,6 +958,17 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
             raise
     finally:
         lock.release()
+
+
+def _warm_start(model, hp: dict[str, Any]) -> None:
+    """The weights and normaliser statistics of ``hp["init_from"]``, if given, in ``model``
+    (:func:`agents.warm_start.warm_start`)."""
+    if hp.get("init_from"):
+        from .warm_start import warm_start
+
+        info = warm_start(model, hp["init_from"])
+        log.info("warm start from %s (%d observation entries, %d new)", info["source"],
+                 info["obs_dim"][0], info["new_entries"])
 
 
 def _record_start(run_dir: Path, command: str | None, first: bool) -> None:
@@ -999,6 +1015,7 @@ def _resume(run_dir, cfg, hp, seed, total, new_total, checkpoint_every, eval_eve
         log.info("%s has no checkpoint: training from 0 timesteps with its config.yml", run_dir)
         venv = make_training_env(hp, seed)
         model = make_model(hp, venv, seed, tensorboard_log=str(run_dir / "tb"), verbose=verbose)
+        _warm_start(model, hp)
         progress = _Progress(run_dir, new_total, [], [])
         resumed_from = None
     else:
