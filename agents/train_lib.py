@@ -69,7 +69,7 @@ log = logging.getLogger(__name__)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Keys of a hyperparameter block that are not PPO constructor arguments.
 _NON_PPO = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "policy_kwargs",
-            "uncertainty_ramp", "init_from"}
+            "uncertainty_ramp", "init_from", "freeze_normalization"}
 #: Keys whose mapping values are merged with the block's, not replaced, by overrides.
 _MERGED = ("normalize", "policy_kwargs", "env_kwargs")
 
@@ -265,6 +265,13 @@ def _validate(hp: dict[str, Any]) -> None:
     if src is not None and not (isinstance(src, str) and src):
         raise ValueError("hyperparameter init_from must be a pretrained policy name or a run "
                          f"folder (a non-empty string), got {src!r}")
+    freeze = hp.get("freeze_normalization", False)
+    if not isinstance(freeze, bool):
+        raise ValueError("hyperparameter freeze_normalization must be true or false, got "
+                         f"{freeze!r}")
+    if freeze and not hp.get("init_from"):
+        raise ValueError("hyperparameter freeze_normalization needs init_from: a run from "
+                         "random weights has no statistics to freeze")
     for key in ("ent_coef", "vf_coef", "max_grad_norm", "smoothness_coef", "smoothness_sigma"):
         v = hp.get(key, 0.0)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
@@ -962,13 +969,19 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
 
 def _warm_start(model, hp: dict[str, Any]) -> None:
     """The weights and normaliser statistics of ``hp["init_from"]``, if given, in ``model``
-    (:func:`agents.warm_start.warm_start`)."""
+    (:func:`agents.warm_start.warm_start`); with ``freeze_normalization`` the statistics stay
+    the source's for the whole run (``VecNormalize.training`` off: the network keeps seeing a
+    raw observation as the source saw it, instead of through statistics that drift with the
+    new task's wider states)."""
     if hp.get("init_from"):
         from .warm_start import warm_start
 
         info = warm_start(model, hp["init_from"])
         log.info("warm start from %s (%d observation entries, %d new)", info["source"],
                  info["obs_dim"][0], info["new_entries"])
+        if hp.get("freeze_normalization", False):
+            model.get_vec_normalize_env().training = False
+            log.info("normaliser statistics frozen at the source's")
 
 
 def _record_start(run_dir: Path, command: str | None, first: bool) -> None:

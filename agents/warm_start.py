@@ -126,7 +126,7 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
         if name in first:
             if value.shape != (target.shape[0], n_src):
                 raise ValueError(f"init_from {str(source)!r}: {name} is {tuple(value.shape)}, "
-                                 f"the new one {tuple(target.shape)}")
+                                 f"the new one {tuple(target.shape)}: give the same net_arch")
             w = torch.zeros_like(target)
             w[:, :n_src] = value
             out[name] = w
