@@ -275,26 +275,54 @@ def _validate(hp: dict[str, Any]) -> None:
             raise ValueError(f"hyperparameter {key} must be a mapping, got {hp[key]!r}")
     for key in ("learning_rate", "clip_range"):
         if key in hp:
-            _schedule(hp[key])
+            _schedule(hp[key], key)
+    if hp.get("clip_range_vf") is not None:
+        _schedule(hp["clip_range_vf"], "clip_range_vf")
+    norm = hp.get("normalize", {})
+    unknown = sorted(set(norm) - set(_NORMALIZE_KEYS), key=str)
+    if unknown:
+        raise ValueError(f"unknown keys {unknown} in hyperparameter normalize; known: "
+                         f"{list(_NORMALIZE_KEYS)}")
+    for key in ("norm_obs", "norm_reward"):
+        if key in norm and not isinstance(norm[key], bool):
+            raise ValueError(f"hyperparameter normalize.{key} must be true or false, got "
+                             f"{norm[key]!r}")
+    for key in ("clip_obs", "clip_reward", "epsilon"):
+        v = norm.get(key, 1.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0):
+            raise ValueError(f"hyperparameter normalize.{key} must be a finite number > 0, "
+                             f"got {v!r}")
     policy_class(hp.get("policy", "MlpPolicy"))
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
 
 
-def _schedule(value):
-    """rl-zoo3's ``lin_<x>``: linear decay from ``x`` to 0 over training; numbers pass."""
+#: VecNormalize's arguments a ``normalize`` mapping may set (``gamma`` is ``gamma``'s).
+_NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon")
+
+
+def _schedule(value, name: str = "schedule"):
+    """rl-zoo3's ``lin_<x>``: linear decay from ``x`` to 0 over training; numbers pass.
+
+    ``x`` (or the number) must be finite and > 0; ``name`` is the hyperparameter's, for the
+    message.
+    """
+    allowed = f"hyperparameter {name} must be a finite number > 0 or 'lin_<number > 0>'"
     if isinstance(value, str):
         if not value.startswith("lin_"):
-            raise ValueError(f"schedule must be a number or 'lin_<number>', got {value!r}")
+            raise ValueError(f"{allowed}, got {value!r}")
         try:
             start = float(value[4:])
         except ValueError:
-            raise ValueError(f"schedule must be a number or 'lin_<number>', got {value!r}") \
-                from None
+            raise ValueError(f"{allowed}, got {value!r}") from None
+        if not (math.isfinite(start) and start > 0):
+            raise ValueError(f"{allowed}, got {value!r}")
         return lambda progress_remaining: progress_remaining * start
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"schedule must be a number or 'lin_<number>', got {value!r}")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (
+            math.isfinite(value) and value > 0):
+        raise ValueError(f"{allowed}, got {value!r}")
     return float(value)
 
 
@@ -348,7 +376,7 @@ def _ppo_kwargs(hp: dict[str, Any]) -> dict[str, Any]:
     kwargs = {k: v for k, v in hp.items() if k not in _NON_PPO}
     for key in ("learning_rate", "clip_range"):
         if key in kwargs:
-            kwargs[key] = _schedule(kwargs[key])
+            kwargs[key] = _schedule(kwargs[key], key)
     return kwargs
 
 

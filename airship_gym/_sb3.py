@@ -5,6 +5,7 @@ Imported lazily by :mod:`airship_gym.vector` (Stable-Baselines3 is an optional d
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -12,6 +13,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
+from .validation import InputTypeError, describe
 from .vector import PER_ENV_ATTRS, StationKeepingVectorEnv
 
 __all__ = ["StationKeepingSB3VecEnv"]
@@ -96,6 +98,45 @@ class StationKeepingSB3VecEnv(VecEnv):
         self._reset_options()
         return self.venv._obs.copy()
 
+    def set_options(self, options: list[dict] | dict | None = None) -> None:
+        """Options for the next :meth:`reset`: one mapping for every airship, or a list of
+        ``num_envs`` mappings (or None), one per airship.
+
+        Every row is validated here, before the reset that uses them.
+
+        Raises
+        ------
+        TypeError
+            ``options`` is not None, a mapping or a list/tuple, or a row is not a mapping.
+        ValueError
+            The list does not hold ``num_envs`` rows, or a row's options are refused by the
+            single env's reset (the message names the row).
+        """
+        n = self.num_envs
+        if options is None:
+            rows = [{} for _ in range(n)]
+        elif isinstance(options, dict):
+            rows = [dict(options) for _ in range(n)]
+        elif isinstance(options, (list, tuple)):
+            if len(options) != n:
+                raise ValueError(f"options as a list must hold one mapping per sub-environment "
+                                 f"({n}), got {len(options)}: {describe(options)}; pass one "
+                                 "mapping (not a list) to give every airship the same options")
+            bad = [i for i, o in enumerate(options) if o is not None and not isinstance(o, dict)]
+            if bad:
+                raise InputTypeError(f"options[{bad[0]}] must be a mapping or None, got "
+                                     f"{describe(options[bad[0]])}")
+            rows = [dict(o or {}) for o in options]
+        else:
+            raise InputTypeError(f"options must be None, a mapping, or a list of {n} mappings "
+                                 f"(one per sub-environment), got {describe(options)}")
+        for i, row in enumerate(rows):
+            if row:
+                mask = np.zeros(n, dtype=bool)
+                mask[i] = True
+                self.venv._check_reset(None, {"reset_mask": mask, **row})
+        self._options = copy.deepcopy(rows)
+
     def _reset_infos(self, indices) -> list[dict]:
         """The single env's reset info of each listed airship."""
         v = self.venv._reset_values()
@@ -155,6 +196,11 @@ class StationKeepingSB3VecEnv(VecEnv):
                    **method_kwargs) -> list[Any]:
         idx = self._indices(indices)
         if method_name == "get_wrapper_attr":
+            if len(method_args) != 1 or method_kwargs or not isinstance(method_args[0], str):
+                raise InputTypeError("env_method('get_wrapper_attr', name) takes one argument, "
+                                     "the attribute's name as a string, got args "
+                                     f"{describe(method_args)} and kwargs "
+                                     f"{describe(method_kwargs)}")
             return self.get_attr(method_args[0], idx)
         if method_name == "set_uncertainty_scale":  # shared configuration: all airships
             self.venv.set_uncertainty_scale(*method_args, **method_kwargs)

@@ -339,6 +339,81 @@ def test_check_options_names_the_row():
         check_options({"wind_ned": [50.0, 0, 0]}, env.config, env.envelope, row=5)
 
 
+
+# ---------------------------------------------------------------------------- SB3 adapter
+@pytest.mark.parametrize("options, exc, match", [
+    ([{}], ValueError, r"one mapping per sub-environment \(3\), got 1"),
+    ([{}, {}, {}, {}], ValueError, r"one mapping per sub-environment \(3\), got 4"),
+    ("wind", TypeError, "options must be None, a mapping, or a list of 3 mappings"),
+    ([{}, 3, {}], TypeError, r"options\[1\] must be a mapping or None, got 3"),
+    ([{}, {}, {"wind_ned": [0, 0, 400]}], ValueError,
+     r"options\['wind_ned'\]\[2\] \(sub-environment 2\)"),
+    ({"foo": "bar"}, ValueError, r"unknown reset options \['foo'\]"),
+])
+def test_sb3_set_options_names_the_argument_and_what_is_allowed(options, exc, match):
+    pytest.importorskip("stable_baselines3")
+    from airship_gym.vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=3, seed=0)
+    # one row's options, the others None: only that row takes them
+    venv.set_options([None, {"wind_ned": [1.0, -2.0, 0.5]}, None])
+    with pytest.raises(exc, match=match):
+        venv.set_options(options)
+    venv.reset()  # the refused call left the options before it in place
+    assert venv.reset_infos[1]["wind_ned"].tolist() == [1.0, -2.0, 0.5]
+    assert venv.reset_infos[0]["wind_ned"].tolist() != [1.0, -2.0, 0.5]
+
+
+@pytest.mark.parametrize("args", [(), (3,), ("dt", "radius")])
+def test_sb3_get_wrapper_attr_needs_one_attribute_name(args):
+    pytest.importorskip("stable_baselines3")
+    from airship_gym.vector import make_sb3_vec_env
+
+    venv = make_sb3_vec_env(num_envs=2)
+    with pytest.raises(TypeError, match=r"env_method\('get_wrapper_attr', name\) takes one"):
+        venv.env_method("get_wrapper_attr", *args)
+    assert venv.env_method("get_wrapper_attr", "dt") == [0.1, 0.1]
+
+
+# ---------------------------------------------------------------------------- hyperparameters
+@pytest.mark.parametrize("overrides, match", [
+    ({"clip_range": -0.2}, "clip_range must be a finite number > 0 or 'lin_<number > 0>', "
+                           "got -0.2"),
+    ({"clip_range": 0}, "clip_range must be a finite number > 0"),
+    ({"clip_range": math.nan}, "clip_range must be a finite number > 0"),
+    ({"clip_range": "lin_-0.2"}, "clip_range must be a finite number > 0 .*got 'lin_-0.2'"),
+    ({"clip_range": "lin_nan"}, "clip_range must be"),
+    ({"clip_range": "lin_0"}, "clip_range must be"),
+    ({"learning_rate": "lin_inf"}, "learning_rate must be a finite number > 0"),
+    ({"learning_rate": -3e-4}, "learning_rate must be"),
+    ({"clip_range_vf": -1.0}, "clip_range_vf must be"),
+    ({"normalize": {"clip_obs": -1}}, r"normalize.clip_obs must be a finite number > 0, got -1"),
+    ({"normalize": {"clip_obs": 0.0}}, "normalize.clip_obs"),
+    ({"normalize": {"clip_obs": math.inf}}, "normalize.clip_obs"),
+    ({"normalize": {"clip_obs": "10"}}, "normalize.clip_obs"),
+    ({"normalize": {"clip_reward": -1.0}}, "normalize.clip_reward must be a finite number > 0"),
+    ({"normalize": {"clip_reward": math.nan}}, "normalize.clip_reward"),
+    ({"normalize": {"epsilon": 0}}, "normalize.epsilon"),
+    ({"normalize": {"norm_obs": "yes"}}, "normalize.norm_obs must be true or false"),
+    ({"normalize": {"clip_ob": 5.0}}, r"unknown keys \['clip_ob'\] in hyperparameter normalize"),
+])
+def test_bad_ppo_and_normalizer_hyperparameters_are_refused_naming_the_key(overrides, match):
+    from agents.train_lib import load_hyperparams
+
+    with pytest.raises(ValueError, match=match):
+        load_hyperparams(overrides=overrides)
+
+
+def test_good_schedules_and_clips_are_accepted():
+    from agents.train_lib import _ppo_kwargs, load_hyperparams
+
+    hp = load_hyperparams(overrides={"clip_range": "lin_0.2", "clip_range_vf": None,
+                                     "normalize": {"clip_obs": 5.0, "clip_reward": 2}})
+    kw = _ppo_kwargs(hp)
+    assert kw["clip_range"](0.5) == pytest.approx(0.1) and kw["learning_rate"](1.0) == 3e-4
+    assert hp["normalize"] == {"norm_obs": True, "norm_reward": True, "clip_obs": 5.0,
+                               "clip_reward": 2}
+
 # ---------------------------------------------------------------------------- model, simulator
 @pytest.mark.parametrize("arg", [0, 1, 2])
 def test_model_refuses_complex_input(arg):
