@@ -53,14 +53,18 @@ def rollout(env, seed, n, action_seed=None):
 
 
 # ---------------------------------------------------------------------------- API checkers
-def test_gymnasium_check_env_passes_without_warnings(monkeypatch):
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_gymnasium_check_env_passes_without_warnings(monkeypatch, render_mode):
     from gymnasium.utils.env_checker import check_env
 
+    if render_mode is not None:  # the checker draws a frame
+        pytest.importorskip("pygame")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
-    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env = gym.make(ENV_ID, render_mode=render_mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped)
+        # without render_mode the checker would still make the env in each render mode
+        check_env(env.unwrapped, skip_render_check=render_mode is None)
     assert [str(w.message) for w in caught] == []
 
 
@@ -144,9 +148,8 @@ def test_different_seeds_give_different_episodes():
 
 
 def test_pickled_env_continues_identically():
-    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env = gym.make(ENV_ID)
     env.reset(seed=3)
-    env.render()
     a = np.full(7, 0.3, dtype=np.float32)
     for _ in range(20):
         env.step(a)
@@ -154,7 +157,18 @@ def test_pickled_env_continues_identically():
     for _ in range(30):
         s1, s2 = env.step(a), clone.step(a)
         assert s1[0].tobytes() == s2[0].tobytes() and s1[1] == s2[1]
-    assert clone.render().shape == env.render().shape
+
+
+def test_pickled_env_with_a_renderer_continues_and_renders():
+    pytest.importorskip("pygame")
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=3)
+    env.render()
+    a = np.full(7, 0.3, dtype=np.float32)
+    clone = pickle.loads(pickle.dumps(env))
+    s1, s2 = env.step(a), clone.step(a)
+    assert s1[0].tobytes() == s2[0].tobytes()
+    assert np.array_equal(clone.render(), env.render())
 
 
 # ---------------------------------------------------------------------------- actions
@@ -565,6 +579,7 @@ def test_heavy_airship_sinks_with_engines_off():
 
 # ---------------------------------------------------------------------------- rendering
 def test_rgb_array_render_shows_the_airship_where_it_is():
+    pytest.importorskip("pygame")
     from airship_gym import rendering
 
     env = gym.make(ENV_ID, render_mode="rgb_array", **CALM)
@@ -592,6 +607,7 @@ def test_render_without_mode_warns_and_returns_none():
 
 
 def test_human_render_runs_headless(monkeypatch):
+    pytest.importorskip("pygame")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     env = gym.make(ENV_ID, render_mode="human")
     env.reset(seed=0)
@@ -603,6 +619,7 @@ def test_human_render_runs_headless(monkeypatch):
 
 
 def test_record_video_writes_a_file(tmp_path):
+    pytest.importorskip("pygame")
     pytest.importorskip("moviepy")
     env = gym.wrappers.RecordVideo(gym.make(ENV_ID, render_mode="rgb_array"),
                                    str(tmp_path / "videos"), episode_trigger=lambda i: True,

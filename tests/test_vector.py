@@ -180,13 +180,18 @@ def test_step_before_reset_raises():
         StationKeepingVectorEnv(2).step(np.zeros((2, 7)))
 
 
-def test_vector_render_and_pickle():
-    envs = StationKeepingVectorEnv(3, render_mode="rgb_array", render_envs=2)
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+def test_vector_render_and_pickle(render_mode):
+    if render_mode is not None:
+        pytest.importorskip("pygame")
+    envs = StationKeepingVectorEnv(3, render_mode=render_mode, render_envs=2)
     envs.reset(seed=0)
     for _ in range(5):
         envs.step(np.zeros((3, 7), np.float32))
-    frames = envs.render()
-    assert len(frames) == 2 and frames[0].shape == (400, 800, 3) and frames[0].dtype == np.uint8
+    if render_mode is not None:
+        frames = envs.render()
+        assert len(frames) == 2 and frames[0].shape == (400, 800, 3)
+        assert frames[0].dtype == np.uint8
     clone = pickle.loads(pickle.dumps(envs))
     a = np.full((3, 7), 0.2)
     assert np.array_equal(envs.step(a)[0], clone.step(a)[0])
@@ -234,12 +239,18 @@ def test_sb3_adapter_attributes_and_seed():
     assert len(states) == 2 and not np.array_equal(states[0], states[1])
     assert venv.get_attr("np_random_seed", indices=[1]) == [6]
     assert venv.reset_infos[0].keys() == {"wind_ned", "distance", "is_success", "diverged"}
-    img = venv.render(mode="rgb_array")
-    assert img.ndim == 3 and img.dtype == np.uint8
     with pytest.raises(AttributeError):
         venv.set_attr("dt", 0.2)
     with pytest.raises(ValueError, match="info_keys"):
         make_sb3_vec_env(2, info_keys=("speed",))
+
+
+def test_sb3_adapter_renders():
+    pytest.importorskip("pygame")
+    venv = make_sb3_vec_env(2, render_mode="rgb_array")
+    venv.reset()
+    img = venv.render(mode="rgb_array")
+    assert img.ndim == 3 and img.dtype == np.uint8
 
 
 def test_sb3_options_reach_the_listed_envs():

@@ -1,0 +1,337 @@
+"""Tests that pin the numbers: reward terms, evaluation metrics and the starting-state
+distribution against values derived by hand from their formulas (never by calling the compiled
+function under test for the expected value).
+
+The formulas (docs/environment.md, :mod:`airship_gym.envs.rewards`, :mod:`agents.eval_lib`,
+:func:`airship_gym.envs.sampling.sample_episode`):
+
+- position ``w_p / (1 + d / R)``, attitude ``-w_a (phi^2 + theta^2)``, rates
+  ``-w_r (p^2 + q^2 + r^2)``, energy ``-w_e (f_s^2 + f_p^2 + f_t^2) / 3`` with
+  ``f_s = (a_0 + 1) / 2``, ``f_p = (a_1 + 1) / 2``, ``f_t = |a_6|``, action rate
+  ``-w_ar sum_i (a_i - a_prev,i)^2 / 28``, termination ``-w_t``;
+- TWR5: steps with the 3-D distance ``d <= 5 m`` over the full episode length;
+- the start: horizontal offset uniform over a disc of radius ``R_h`` (``rho = R_h sqrt(z)``),
+  vertical offset ``U(-R_v, R_v)``, heading ``U(-pi, pi)``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import airship_gym  # noqa: F401  (registers the ids)
+from airship_gym.envs import StationKeepingEnv
+from airship_gym.envs.rewards import REWARD_TERMS, RewardWeights, reward_terms
+from airship_gym.envs.sampling import EpisodeConfig, sample_episode
+
+CALM = {"wind_max": 0.0, "wind_vertical_max": 0.0}
+
+
+def state(N=0.0, E=0.0, D=0.0, phi=0.0, theta=0.0, psi=0.0, u=0.0, v=0.0, w=0.0, p=0.0,
+          q=0.0, r=0.0) -> np.ndarray:
+    return np.array([N, E, D, phi, theta, psi, u, v, w, p, q, r], dtype=float)
+
+
+# ---------------------------------------------------------------------------- reward terms
+# d = |(3, 4, 12)| = 13 m; phi^2 + theta^2 = 0.01 + 0.04; p^2 + q^2 + r^2 = 0.01 + 0.04 + 0.04
+X = state(N=3.0, E=-4.0, D=12.0, phi=0.1, theta=-0.2, psi=2.0, u=1.0, p=0.1, q=0.2, r=-0.2)
+# f_s = 0.5, f_p = 1, f_t = 0.5: (0.25 + 1 + 0.25) / 3 = 0.5
+A = np.array([0.0, 1.0, 0.5, -0.5, 0.0, 0.0, -0.5])
+# a - a_prev = (1, 2, 0, -1, 0, 0, -1): sum of squares 7
+A_PREV = np.array([-1.0, -1.0, 0.5, 0.5, 0.0, 0.0, 0.5])
+
+
+def test_each_reward_term_at_default_weights_by_hand():
+    t = reward_terms(X, A, A_PREV, radius=5.0)
+    assert t["position"] == pytest.approx(1.0 / (1.0 + 13.0 / 5.0), abs=1e-15)  # 0.27778
+    assert t["attitude"] == pytest.approx(-0.5 * 0.05, abs=1e-15)  # -0.025
+    assert t["rates"] == pytest.approx(-1.0 * 0.09, abs=1e-15)  # -0.09
+    assert t["energy"] == pytest.approx(-0.05 * 0.5, abs=1e-15)  # -0.025
+    assert t["action_rate"] == pytest.approx(-0.05 * 7.0 / 28.0, abs=1e-15)  # -0.0125
+    assert t["termination"] == 0.0
+    assert reward_terms(X, A, A_PREV, terminated=True)["termination"] == -20.0
+
+
+def test_each_weight_scales_its_own_term_and_the_radius_the_position():
+    w = {"position": 2.0, "attitude": 3.0, "rates": 5.0, "energy": 7.0, "action_rate": 11.0,
+         "termination": 13.0}
+    t = reward_terms(X, A, A_PREV, terminated=True, weights=w, radius=4.0)
+    assert t == pytest.approx({"position": 2.0 / (1.0 + 13.0 / 4.0), "attitude": -3.0 * 0.05,
+                               "rates": -5.0 * 0.09, "energy": -7.0 * 0.5,
+                               "action_rate": -11.0 * 7.0 / 28.0, "termination": -13.0},
+                              abs=1e-14)
+
+
+def test_the_station_is_subtracted_in_every_axis_and_actions_are_clipped():
+    # the same offsets from a station at (10, 20, -30): d = 13 m again
+    t = reward_terms(X + state(N=10.0, E=20.0, D=-30.0), A, A_PREV, station=(10, 20, -30))
+    assert t["position"] == pytest.approx(1.0 / 3.6, abs=1e-15)
+    # a_0 = 3 acts as 1 (f_s = 1), a_6 = -4 as -1 (f_t = 1): (1 + 0 + 1) / 3; change from
+    # the clipped previous action (-1 for -7): (2^2 + 0 + ... + 2^2) / 28 = 8 / 28
+    a, prev = np.array([3.0, -1.0, 0, 0, 0, 0, -4.0]), np.array([-7.0, -1.0, 0, 0, 0, 0, 1.0])
+    t = reward_terms(state(), a, prev)
+    assert t["energy"] == pytest.approx(-0.05 * 2.0 / 3.0, abs=1e-15)
+    assert t["action_rate"] == pytest.approx(-0.05 * 8.0 / 28.0, abs=1e-15)
+
+
+def _by_hand(x, a, a_prev, radius=5.0, terminated=False) -> dict[str, float]:
+    """The six terms at the default weights, from the formulas in plain Python."""
+    d = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
+    a = [min(1.0, max(-1.0, float(v))) for v in a]
+    fs, fp, ft = (a[0] + 1) / 2, (a[1] + 1) / 2, abs(a[6])
+    return {"position": 1.0 / (1.0 + d / radius), "attitude": -0.5 * (x[3] ** 2 + x[4] ** 2),
+            "rates": -1.0 * (x[9] ** 2 + x[10] ** 2 + x[11] ** 2),
+            "energy": -0.05 * (fs * fs + fp * fp + ft * ft) / 3.0,
+            "action_rate": -0.05 * sum((ai - bi) ** 2 for ai, bi in zip(a, a_prev)) / 28.0,
+            "termination": -20.0 if terminated else 0.0}
+
+
+def test_the_env_and_the_vector_env_pay_the_formula_on_their_own_state():
+    """The env's step: terms on the state after the step, the previous action zero after reset
+    and the last clipped action after that."""
+    from airship_gym.vector import StationKeepingVectorEnv
+
+    x0 = state(N=3.0, E=-2.0, D=1.5, phi=0.05, theta=-0.1, psi=0.3, u=0.5, p=0.05, r=-0.1)
+    env = StationKeepingEnv(**CALM)
+    env.reset(seed=0, options={"initial_state": x0})
+    venv = StationKeepingVectorEnv(num_envs=2, **CALM)
+    venv.reset(seed=0, options={"initial_state": np.stack([x0, x0])})
+    a1 = np.array([0.5, -0.5, 1.0, -1.0, 0.25, 0.0, 0.5])
+    a2 = np.array([2.0, -0.5, 0.0, -1.0, 0.25, 0.0, -0.5])  # a_0 clipped to 1
+    prev = np.zeros(7)
+    for a in (a1, a2):
+        _, r, term, trunc, info = env.step(a)
+        _, vr, _, _, vinfo = venv.step(np.stack([a, a]))
+        expect = _by_hand(env.state, a, prev)
+        got = {t: info[f"reward_{t}"] for t in REWARD_TERMS}
+        assert got == pytest.approx(expect, abs=1e-12)
+        assert r == pytest.approx(sum(expect.values()), abs=1e-12)
+        assert vr[1] == pytest.approx(r, abs=1e-12)
+        assert {t: vinfo[f"reward_{t}"][1] for t in REWARD_TERMS} == pytest.approx(expect,
+                                                                                  abs=1e-12)
+        prev = np.clip(a, -1.0, 1.0)
+    # the first step's change from zero: 0.25 + 0.25 + 1 + 1 + 0.0625 + 0 + 0.25 = 2.8125
+    # and its energy: f = 0.75, 0.25, 0.5: (0.5625 + 0.0625 + 0.25) / 3
+    env.reset(seed=0, options={"initial_state": x0})
+    info = env.step(a1)[4]
+    assert info["reward_action_rate"] == pytest.approx(-0.05 * 2.8125 / 28.0, abs=1e-15)
+    assert info["reward_energy"] == pytest.approx(-0.05 * 0.875 / 3.0, abs=1e-15)
+
+
+def test_the_termination_penalty_is_paid_on_the_terminating_step_only():
+    env = StationKeepingEnv(**CALM)  # max_distance 100 m
+    env.reset(seed=0, options={"initial_state": state(N=99.9, u=5.0)})  # 0.5 m out in 0.1 s
+    _, r, term, trunc, info = env.step(np.full(7, -1.0))
+    assert term and not trunc and info["reward_termination"] == -20.0
+    expect = _by_hand(env.state, np.full(7, -1.0), np.zeros(7), terminated=True)
+    assert r == pytest.approx(sum(expect.values()), abs=1e-12)
+    import gymnasium as gym
+
+    env = gym.make("airship_gym/StationKeeping-v0", max_episode_steps=2, **CALM)
+    env.reset(seed=0, options={"initial_state": state()})
+    env.step(np.full(7, -1.0))
+    _, _, term, trunc, info = env.step(np.full(7, -1.0))
+    assert trunc and not term and info["reward_termination"] == 0.0
+
+
+# ---------------------------------------------------------------------------- metrics
+class _ScriptedVectorEnv:
+    """A stand-in for the vector env in :func:`agents.eval_lib.run_episodes`: the CV follows a
+    given path (positions per step), each episode ending where the script says."""
+
+    path: np.ndarray = np.zeros((0, 0, 3))  # (N, T, 3)
+    ends: dict[int, int] = {}  # episode -> step index on which it terminates
+
+    def __init__(self, num_envs, max_episode_steps, **kwargs):
+        from airship_gym.envs.actions import default_action_bounds
+
+        class _Template:
+            station = np.zeros(3)
+
+        low, high = default_action_bounds()
+        self.template = _Template()
+        self.template.model = type("M", (), {"action_low": low, "action_high": high})()
+        self.dt = 0.1
+        self.n = num_envs
+        self.k = -1
+
+    def reset(self, seed=None, options=None):
+        return np.zeros((self.n, 21)), {}
+
+    @property
+    def states(self):
+        x = np.zeros((self.n, 12))
+        x[:, :3] = self.path[:, max(self.k, 0)]
+        return x
+
+    def step(self, a):
+        self.k += 1
+        term = np.array([self.ends.get(i) == self.k for i in range(self.n)])
+        trunc = np.full(self.n, self.k == self.path.shape[1] - 1)
+        return np.zeros((self.n, 21)), np.ones(self.n), term, trunc, {}
+
+    def close(self):
+        pass
+
+
+class _Constant:
+    def __init__(self, actions):
+        self.actions = actions
+        self.k = 0
+
+    def act(self, obs):
+        a = self.actions[self.k % len(self.actions)]
+        self.k += 1
+        return np.tile(a, (obs.shape[0], 1))
+
+
+def _run(monkeypatch, path, ends=None, actions=(np.zeros(7),)):
+    import airship_gym.vector
+    from agents.eval_lib import run_episodes
+    from agents.suites import EpisodeSpec
+
+    monkeypatch.setattr(_ScriptedVectorEnv, "path", np.asarray(path, dtype=float))
+    monkeypatch.setattr(_ScriptedVectorEnv, "ends", dict(ends or {}))
+    monkeypatch.setattr(airship_gym.vector, "StationKeepingVectorEnv", _ScriptedVectorEnv)
+    specs = [EpisodeSpec(index=i, seed=i, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)
+             for i in range(len(path))]
+    return run_episodes(_Constant(list(actions)), specs, max_episode_steps=len(path[0]))
+
+
+def test_twr_and_rms_metrics_by_hand(monkeypatch):
+    """400 steps (40 s): 100 at horizontal 3 m and vertical 4.5 m (d = 5.41 m, outside 5 m
+    although the horizontal error is inside), 250 at (0, 4, 2.9) (d = 4.94 m), 50 at
+    (1, 1, 1) (d = 1.73 m); t > 30 s is steps 300-399."""
+    path = [[(3.0, 0.0, 4.5)] * 100 + [(0.0, 4.0, 2.9)] * 250 + [(1.0, 1.0, -1.0)] * 50]
+    e = _run(monkeypatch, path)["episodes"][0]
+    assert e["steps"] == 400 and not e["terminated"]
+    assert e["twr5"] == 300 / 400 and e["twr2"] == 50 / 400
+    assert e["twr5_after30"] == 100 / 100 and e["twr2_after30"] == 50 / 100
+    # sqrt((100 * 9 + 250 * 16 + 50 * 2) / 400) = sqrt(12.5)
+    assert e["rms_horizontal"] == pytest.approx(math.sqrt(12.5), rel=1e-12)
+    # sqrt((100 * 20.25 + 250 * 8.41 + 50 * 1) / 400) = sqrt(10.44375)
+    assert e["rms_vertical"] == pytest.approx(math.sqrt(10.44375), rel=1e-12)
+    # after 30 s: 50 at 4 m and 50 at sqrt(2) m: sqrt((800 + 100) / 100) = 3
+    assert e["rms_horizontal_after30"] == pytest.approx(3.0, rel=1e-12)
+    # sorted horizontal: 50 x 1.41, 100 x 3, 250 x 4; vertical: 50 x 1, 250 x 2.9, 100 x 4.5
+    assert e["p95_horizontal"] == pytest.approx(4.0) and e["p95_vertical"] == pytest.approx(4.5)
+    assert e["return"] == 400.0
+
+
+def test_twr_counts_the_time_after_a_termination_as_outside(monkeypatch):
+    """At the station throughout, terminated on step 199 (20 s of 40 s)."""
+    e = _run(monkeypatch, [[(0.0, 0.0, 0.0)] * 400], ends={0: 199})["episodes"][0]
+    assert e["terminated"] and e["steps"] == 200
+    assert e["twr5"] == 0.5 and e["twr2"] == 0.5 and e["twr5_after30"] == 0.0
+    assert e["rms_horizontal"] == 0.0 and e["return"] == 200.0
+
+
+def test_thrust_impulse_saturation_and_action_rate_by_hand(monkeypatch):
+    """Alternating a = (0, 1, 0, 0, 0, 0, -0.5) and (0, 1, 0, 0, 0, 0, 0.5) for 10 steps:
+    thrust per step 25 (1/2)^2 + 25 + |-2.5| = 33.75 N, 3.375 N s per 0.1 s step; every step
+    has the port engine at its bound; the change is 1 in one of seven entries on each of the
+    9 later steps: RMS sqrt(1 / 7)."""
+    a1 = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -0.5])
+    a2 = np.array([0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.5])
+    e = _run(monkeypatch, [[(0.0, 0.0, 0.0)] * 10], actions=(a1, a2))["episodes"][0]
+    assert e["thrust_Ns"] == pytest.approx(10 * 33.75 * 0.1, rel=1e-12)
+    assert e["saturated"] == 1.0
+    assert e["saturated_by_actuator"] == {"thrust_starboard": 0.0, "thrust_port": 1.0,
+                                          "vectoring": 0.0, "elevator": 0.0, "rudder": 0.0,
+                                          "aileron": 0.0, "tail_thrust": 0.0}
+    assert e["action_rate"] == pytest.approx(math.sqrt(1.0 / 7.0), rel=1e-12)
+
+
+def test_summary_is_the_mean_over_episodes(monkeypatch):
+    from agents.eval_lib import summarize
+
+    path = [[(3.0, 0.0, 4.5)] * 10, [(3.0, 0.0, 3.5)] * 10, [(0.0, 0.0, 0.0)] * 10]
+    res = _run(monkeypatch, path, ends={2: 4})
+    s = summarize(res["episodes"])
+    # TWR5 0, 1 (d = 4.61 m) and 5 / 10; termination 1 of 3
+    assert s["twr5"] == pytest.approx(0.5) and s["termination_rate"] == pytest.approx(1 / 3)
+    assert s["rms_vertical"] == pytest.approx((4.5 + 3.5 + 0.0) / 3)
+    assert s["mean_return"] == pytest.approx((10 + 10 + 5) / 3) and s["episodes"] == 3
+
+
+# ---------------------------------------------------------------------------- starting state
+N_DRAWS = 20_000
+
+
+def _draws(config: EpisodeConfig, n: int = N_DRAWS):
+    rng = np.random.default_rng(12345)
+    eps = [sample_episode(rng, config) for _ in range(n)]
+    return np.array([e.initial_state for e in eps]), np.array([e.wind_ned for e in eps])
+
+
+def _within(mean, expect, sd, n=N_DRAWS):
+    """|mean - expect| within 4.5 standard errors ``sd / sqrt(n)``."""
+    se = sd / math.sqrt(n)
+    assert abs(mean - expect) < 4.5 * se, (mean, expect, se)
+
+
+def test_the_start_offset_is_uniform_over_a_disc_and_an_interval():
+    """``rho = R sqrt(z)``: ``E[rho^2] = R^2 / 2`` (sd of ``rho^2``: ``R^2 / sqrt(12)``),
+    ``E[rho] = 2 R / 3`` (sd ``R / sqrt(18)``), ``P(rho < R / 2) = 1 / 4``; ``R z`` would give
+    ``R^2 / 3``, ``R / 2`` and 1 / 2. The vertical offset ``U(-V, V)``: ``E[dz] = 0`` (sd
+    ``V / sqrt(3)``), ``E[dz^2] = V^2 / 3`` (sd ``V^2 sqrt(4 / 45)``). The bearing is uniform:
+    ``E[cos] = E[sin] = 0`` (sd ``1 / sqrt(2)``)."""
+    R, V = 8.0, 2.0
+    x, _ = _draws(EpisodeConfig(offset_horizontal=R, offset_vertical=V, **CALM))
+    rho2 = x[:, 0] ** 2 + x[:, 1] ** 2
+    assert rho2.max() <= R * R and np.abs(x[:, 2]).max() <= V
+    _within(rho2.mean(), R * R / 2, R * R / math.sqrt(12))
+    _within(np.sqrt(rho2).mean(), 2 * R / 3, R / math.sqrt(18))
+    _within(np.mean(rho2 < (R / 2) ** 2), 0.25, math.sqrt(0.25 * 0.75))
+    _within(x[:, 2].mean(), 0.0, V / math.sqrt(3))
+    _within(np.mean(x[:, 2] ** 2), V * V / 3, V * V * math.sqrt(4 / 45))
+    bearing = np.arctan2(x[:, 1], x[:, 0])
+    _within(np.cos(bearing).mean(), 0.0, math.sqrt(0.5))
+    _within(np.sin(bearing).mean(), 0.0, math.sqrt(0.5))
+    # heading U(-pi, pi): E[psi] = 0 (sd pi / sqrt(3)), E[psi^2] = pi^2 / 3
+    _within(x[:, 5].mean(), 0.0, math.pi / math.sqrt(3))
+    _within(np.mean(x[:, 5] ** 2), math.pi ** 2 / 3, math.pi ** 2 * math.sqrt(4 / 45))
+    # level, at rest without drift
+    assert not x[:, [3, 4, 9, 10, 11]].any()
+
+
+def test_the_env_draws_its_start_from_its_own_offsets():
+    """The vector env's 4,000 resets (the env's sampler, each row its own generator)."""
+    from airship_gym.vector import StationKeepingVectorEnv
+
+    n, R, V = 4000, 6.0, 1.0
+    venv = StationKeepingVectorEnv(num_envs=n, offset_horizontal=R, offset_vertical=V,
+                                   drift_probability=0.0, **CALM)
+    venv.reset(seed=7)
+    x = venv.states
+    rho2 = x[:, 0] ** 2 + x[:, 1] ** 2
+    _within(rho2.mean(), R * R / 2, R * R / math.sqrt(12), n)
+    _within(np.mean(x[:, 2] ** 2), V * V / 3, V * V * math.sqrt(4 / 45), n)
+    assert rho2.max() <= R * R and np.abs(x[:, 2]).max() <= V
+
+
+def test_the_wind_is_drawn_as_documented():
+    """``speed``: ``|w_h| ~ U(0, W)``, ``E = W / 2`` (sd ``W / sqrt(12)``); ``disc``:
+    ``|w_h| = W sqrt(z)``, ``E[|w_h|^2] = W^2 / 2`` (sd ``W^2 / sqrt(12)``); vertical
+    ``U(-W_v, W_v)``, ``E[w_v^2] = W_v^2 / 3``. A drifting start moves with the wind (zero
+    airspeed): ``|V| = |w|``, in ``drift_probability`` of the episodes (binomial sd)."""
+    W, Wv = 4.0, 0.5
+    x, w = _draws(EpisodeConfig(wind_max=W, wind_vertical_max=Wv, drift_probability=0.3),
+                  8000)
+    h = np.hypot(w[:, 0], w[:, 1])
+    _within(h.mean(), W / 2, W / math.sqrt(12), 8000)
+    _within(np.mean(w[:, 2] ** 2), Wv * Wv / 3, Wv * Wv * math.sqrt(4 / 45), 8000)
+    speed = np.linalg.norm(x[:, 6:9], axis=1)
+    drifting = speed > 0
+    _within(drifting.mean(), 0.3, math.sqrt(0.3 * 0.7), 8000)
+    assert np.allclose(speed[drifting], np.linalg.norm(w[drifting], axis=1), rtol=1e-12)
+    _, w = _draws(EpisodeConfig(wind_max=W, wind_vertical_max=Wv, wind_distribution="disc"),
+                  8000)
+    h2 = w[:, 0] ** 2 + w[:, 1] ** 2
+    _within(h2.mean(), W * W / 2, W * W / math.sqrt(12), 8000)
+
+
+def test_reward_weights_defaults_are_the_documented_ones():
+    assert RewardWeights().vector(5.0).tolist() == [1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 5.0]
