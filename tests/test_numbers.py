@@ -244,6 +244,30 @@ def test_thrust_impulse_saturation_and_action_rate_by_hand(monkeypatch):
     assert e["action_rate"] == pytest.approx(math.sqrt(1.0 / 7.0), rel=1e-12)
 
 
+def test_twr_thresholds_are_inclusive_and_exact(monkeypatch):
+    """10 steps each at d = 2 m (inside 2 m), 2.2 m (outside 2, inside 5), 5 m (inside 5 m,
+    3-4-5) and sqrt(9 + 4.01^2) = 5.008 m (outside)."""
+    path = [[(2.0, 0.0, 0.0)] * 10 + [(0.0, 0.0, -2.2)] * 10 + [(3.0, 0.0, 4.0)] * 10
+            + [(0.0, 3.0, 4.01)] * 10]
+    e = _run(monkeypatch, path)["episodes"][0]
+    assert e["twr2"] == 10 / 40 and e["twr5"] == 30 / 40
+
+
+def test_percentiles_and_rms_of_a_ramp(monkeypatch):
+    """The CV at (0.1 k, 0, 0.05 k) on step k = 0..99: horizontal errors 0, 0.1, .., 9.9 m.
+    numpy's linear percentile of 100 sorted values sits at 0.95 x 99 = 94.05: 9.405 m
+    horizontally and 4.7025 m vertically; RMS ``0.1 sqrt(sum k^2 / 100) = 0.1 sqrt(3283.5)``
+    (``sum_0^99 k^2 = 99 100 199 / 6``); d = 0.1118 k, within 5 m for k <= 44, within 2 m
+    for k <= 17."""
+    path = [[(0.1 * k, 0.0, 0.05 * k) for k in range(100)]]
+    e = _run(monkeypatch, path)["episodes"][0]
+    assert e["p95_horizontal"] == pytest.approx(9.405, rel=1e-12)
+    assert e["p95_vertical"] == pytest.approx(4.7025, rel=1e-12)
+    assert e["rms_horizontal"] == pytest.approx(0.1 * math.sqrt(3283.5), rel=1e-12)
+    assert e["rms_vertical"] == pytest.approx(0.05 * math.sqrt(3283.5), rel=1e-12)
+    assert e["twr5"] == 45 / 100 and e["twr2"] == 18 / 100
+
+
 def test_summary_is_the_mean_over_episodes(monkeypatch):
     from agents.eval_lib import summarize
 
@@ -335,3 +359,46 @@ def test_the_wind_is_drawn_as_documented():
 
 def test_reward_weights_defaults_are_the_documented_ones():
     assert RewardWeights().vector(5.0).tolist() == [1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 5.0]
+
+
+# ---------------------------------------------------------------------------- sensors
+def test_sensor_standard_deviations_in_si_units_by_hand():
+    """as800.yaml's sensors: 0.3 m, 0.5 m, 0.05 m/s, 0.2 deg, 0.3 deg/s, 0.2 m/s, in SI units
+    in the order of the observation's first 14 entries."""
+    from airship_gym.envs.avionics import SensorModel
+
+    deg = math.pi / 180.0
+    expect = [0.3, 0.3, 0.5, 0.05, 0.05, 0.05, 0.2 * deg, 0.2 * deg, 0.3 * deg, 0.3 * deg,
+              0.3 * deg, 0.2, 0.2, 0.2]
+    assert SensorModel.as_built().vector() == pytest.approx(expect, rel=1e-12)
+    # in the env: the roll entry sin(phi + n) at phi = 0 has sd 0.2 deg = 3.49e-3
+    # (sd of a sample sd: sigma / sqrt(2 n))
+    from airship_gym.vector import StationKeepingVectorEnv
+
+    n = 4000
+    venv = StationKeepingVectorEnv(num_envs=n, sensor_noise=True, **CALM)
+    obs, _ = venv.reset(seed=0, options={"initial_state": np.zeros(12)})
+    sd = float(np.std(obs[:, 6]))
+    assert abs(sd - 0.2 * deg) < 4.5 * 0.2 * deg / math.sqrt(2 * n)
+
+
+# ---------------------------------------------------------------------------- hyperparameters
+@pytest.mark.parametrize("key", ["gamma", "gae_lambda"])
+def test_discounts_are_in_the_half_open_unit_interval(key):
+    from agents.train_lib import load_hyperparams
+
+    for bad in (0, 0.0, -0.5, 1.0000001):
+        with pytest.raises(ValueError, match=rf"{key} must be a number in \(0, 1\]"):
+            load_hyperparams(overrides={key: bad})
+    assert load_hyperparams(overrides={key: 1})[key] == 1
+
+
+def test_batch_size_must_divide_the_rollout_not_the_steps_per_env():
+    """4 envs x 48 steps = 192 = 3 x 64: a batch of 64 divides the rollout (not 48); 4 x 40 =
+    160 is not a multiple of 64."""
+    from agents.train_lib import load_hyperparams
+
+    hp = load_hyperparams(overrides={"n_envs": 4, "n_steps": 48, "batch_size": 64})
+    assert hp["batch_size"] == 64
+    with pytest.raises(ValueError, match=r"batch_size must divide n_envs \* n_steps \(4 \* 40\)"):
+        load_hyperparams(overrides={"n_envs": 4, "n_steps": 40, "batch_size": 64})
