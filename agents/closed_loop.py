@@ -98,7 +98,7 @@ from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.dynamics import ACTION_NAMES, STATE_NAMES, core
 from airship_gym.envs.actions import action_to_physical, physical_to_action
 from airship_gym.envs.observation import OBS_NAMES, observe64
-from airship_gym.simulator import substeps_for
+from airship_gym.simulation.simulator import substeps_for
 
 __all__ = ["ClosedLoop", "WindCase", "default_sweep", "check_policy", "discrete_poles_to_s",
            "participation", "memory_size", "analyse_loop", "damping_criterion", "summary_table",
@@ -887,7 +887,7 @@ def plot_pole_maps(report: dict, path, window=(-2.0, 0.8, 3.2)) -> None:
     """Pole maps: one row per wind direction, columns open loop / policy / LQR, markers
     coloured by wind speed (calm air in every row). Upper half plane, zoomed to
     ``Re s in [window[0], window[1]]``, ``Im s <= window[2]``; poles outside are counted."""
-    from airship_gym.plotting import atomic_savefig, pyplot
+    from airship_gym.util.plotting import atomic_savefig, pyplot
 
     plt = pyplot()
     dirs = []

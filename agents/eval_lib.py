@@ -1,9 +1,10 @@
 """Evaluation of station-keeping policies on named suites: metrics, JSON and markdown tables.
 
-All episodes of a suite run side by side in one :class:`~airship_gym.vector.StationKeepingVectorEnv`
-(sub-environment ``i`` reset with the suite's seed and wind of episode ``i``), the policy acting
-on the whole batch at once. Metrics per episode (``dt`` the control period, ``d`` the distance
-of the CV to the station, ``e_h`` its horizontal and ``e_v`` its vertical part):
+All episodes of a suite run side by side in one
+:class:`~airship_gym.envs.vector.StationKeepingVectorEnv` (sub-environment ``i`` reset with the
+suite's seed and wind of episode ``i``), the policy acting on the whole batch at once. Metrics
+per episode (``dt`` the control period, ``d`` the distance of the CV to the station, ``e_h``
+its horizontal and ``e_v`` its vertical part):
 
 - ``twr2``, ``twr5``: time within 2 m / 5 m of the station as a fraction of the full episode
   length (time after a termination counts as outside); ``*_after30``: the same over t > 30 s;
@@ -52,7 +53,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
     ``states`` (N, T + 1, 12), ``actions`` (N, T, 7, normalized) and ``alive`` (N, T + 1).
     """
     from airship_gym.envs.actions import action_to_physical
-    from airship_gym.vector import StationKeepingVectorEnv
+    from airship_gym.envs.vector import StationKeepingVectorEnv
 
     env_kwargs = dict(env_kwargs or {})
     n = len(specs)

@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from airship_gym.io import atomic_write, atomic_write_text
+from airship_gym.util.io import atomic_write, atomic_write_text
 
 __all__ = ["atomic_write", "atomic_write_text", "atomic_write_json", "atomic_write_yaml",
            "append_jsonl"]

@@ -437,7 +437,7 @@ def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     """
     import os
 
-    from airship_gym.validation import InputTypeError, check_real, describe
+    from airship_gym.util.validation import InputTypeError, check_real, describe
 
     if not isinstance(spec, (str, os.PathLike)):
         raise InputTypeError(f"policy spec must be a string or a path, got {describe(spec)}")

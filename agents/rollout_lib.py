@@ -99,7 +99,7 @@ def save_rollout(r: dict, out_dir: str | Path, stem: str = "rollout") -> list[Pa
 def plot_rollout(r: dict, path: str | Path) -> Path:
     """PNG: ground track, altitude, attitude, actuators, distance, the wind of each step
     (turbulence and gusts) and the reward."""
-    from airship_gym.plotting import atomic_savefig, pyplot
+    from airship_gym.util.plotting import atomic_savefig, pyplot
 
     plt = pyplot()
     s, t, u = r["states"], r["t"], r["physical"]

@@ -68,11 +68,11 @@ def mismatch_airships(base=None, draws: int = 20) -> dict:
     ``az+``/``az-``: ``a_z`` x 1.1 / 0.9), inertias x 1.2 / 0.8, axial and cross-flow drag
     x 1.3 / 0.7, Munk efficiency x 1.2 / 0.8, fin efficiency x 1.2 / 0.8, and ``draws``
     airships of
-    :class:`~airship_gym.uncertainty.ParameterDistribution` (``draw01``...), seeded
+    :class:`~airship_gym.parameters.uncertainty.ParameterDistribution` (``draw01``...), seeded
     :data:`ROBUST_SUITE_SEED`.
     """
     from airship_gym import AirshipParams
-    from airship_gym.uncertainty import ParameterDistribution
+    from airship_gym.parameters.uncertainty import ParameterDistribution
 
     p = base if base is not None else AirshipParams.as800()
     out = {}
@@ -116,7 +116,7 @@ def make_suite(name: str, wind_max: float = 5.0, wind_vertical_max: float = 0.5
                                      params=params))
         return specs
     if name == "turbulence":
-        from airship_gym.wind import GustDistribution
+        from airship_gym.simulation.wind import GustDistribution
 
         base = make_suite("small", wind_max, wind_vertical_max)
         gusts = GustDistribution(amplitude=(0.5, 2.0), rise_time=(2.0, 10.0),

@@ -414,7 +414,7 @@ def make_training_env(hp: dict[str, Any], seed: int, stats_path: str | Path | No
     """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from airship_gym.vector import make_sb3_vec_env
+    from airship_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=int(hp["n_envs"]), seed=seed, **hp.get("env_kwargs", {}))
     venv = VecMonitor(venv)

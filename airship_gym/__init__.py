@@ -7,9 +7,9 @@ NED, vectored thrust, a tail motor and X fins.
 
 from . import envs  # noqa: F401  (registers the Gymnasium ids)
 from .dynamics import ACTION_NAMES, STATE_NAMES, AirshipModel
-from .params import AirshipParams, lamb_factors
-from .simulator import Simulator
-from .wind import ConstantWind, NoWind
+from .parameters.airship import AirshipParams, lamb_factors
+from .simulation.simulator import Simulator
+from .simulation.wind import ConstantWind, NoWind
 
 __version__ = "0.1.0"
 

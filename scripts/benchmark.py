@@ -51,20 +51,12 @@ def main(argv=None) -> int:
         r = B.bench_batched_step(n, repeats=rep)
         rows.append(("simulator", f"batched 0.1 s step, N={n} (airship-steps/s)", r, r / pend))
 
-    try:  # environment benchmarks, where the environment package provides them
-        from airship_gym.envs import benchmarks as EB
-    except ImportError:
-        EB = None
-    if EB is not None and hasattr(EB, "benchmark_rows"):
-        for row in EB.benchmark_rows(pend, repeats=rep):
-            rows.append(row)
+    rows += B.benchmark_rows(pend, repeats=rep)
 
     train_rows = []
     if not args.no_training:
-        from agents import benchmarks as AB
-
-        base = AB.bench_ppo_pendulum_default()
-        ours = AB.bench_ppo_station_keeping()
+        base = B.bench_ppo_pendulum_default()
+        ours = B.bench_ppo_station_keeping()
         train_rows = [("SB3 PPO, default settings, Pendulum-v1, 1 env (baseline)", base, None),
                       ("PPO, agents/hyperparams/ppo.yml, StationKeeping-v0 batched "
                        f"(env: {100 * ours['env_share']:.0f} % of wall time)", ours["fps"],

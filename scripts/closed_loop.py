@@ -24,7 +24,7 @@ from agents.env_loop import env_loop_class, loop_kwargs
 from agents.io import atomic_write_json, atomic_write_text
 from agents.policies import load_policy
 from airship_gym.envs.sampling import Envelope
-from airship_gym.validation import check_output_dir, check_real
+from airship_gym.util.validation import check_output_dir, check_real
 
 #: Control period of the loop, s (``check_policy``'s default).
 DT = 0.1

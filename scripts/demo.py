@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from airship_gym.demo import drift_and_swing, plot_drift
+from airship_gym.analysis.demo import drift_and_swing, plot_drift
 
 
 def main(argv=None) -> int:

@@ -27,7 +27,7 @@ from agents.policies import load_policy
 from agents.suites import SUITES
 from airship_gym.envs.observation import OBS_DIM
 from airship_gym.envs.sampling import Envelope
-from airship_gym.validation import check_output_dir, check_real
+from airship_gym.util.validation import check_output_dir, check_real
 
 
 def env_kwargs_from(args) -> dict:

@@ -22,7 +22,7 @@ from tqdm import tqdm
 
 from airship_gym.analysis.plotting import atomic_write_text
 from airship_gym.analysis.study import ENVELOPE_DIRECTIONS, claims_reasons, run_pole_study
-from airship_gym.validation import check_array, check_int, check_output_dir
+from airship_gym.util.validation import check_array, check_int, check_output_dir
 
 ROOT = Path(__file__).resolve().parent.parent
 BEGIN = "<!-- BEGIN GENERATED: scripts/poles.py -->"

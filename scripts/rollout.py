@@ -23,8 +23,8 @@ from agents.policies import load_policy
 from agents.rollout_lib import plot_rollout, rollout, save_gif, save_rollout
 from airship_gym import AirshipParams
 from airship_gym.envs.sampling import Envelope
-from airship_gym.validation import check_array, check_int, check_output_dir, check_real
-from airship_gym.wind import Gust
+from airship_gym.simulation.wind import Gust
+from airship_gym.util.validation import check_array, check_int, check_output_dir, check_real
 
 #: The env's control period, s (one step of the rollout).
 DT = 0.1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from airship_gym.demo import drift_and_swing, measured_period, plot_drift
+from airship_gym.analysis.demo import drift_and_swing, measured_period, plot_drift
 
 
 def test_measured_period_of_a_sine():

@@ -81,7 +81,7 @@ def test_sb3_check_env_passes_without_warnings():
 def test_registered_with_time_limit_and_vector_entry_point():
     spec = gym.spec(ENV_ID)
     assert spec.max_episode_steps == 1200
-    assert spec.vector_entry_point == "airship_gym.vector:StationKeepingVectorEnv"
+    assert spec.vector_entry_point == "airship_gym.envs.vector:StationKeepingVectorEnv"
     env = gym.make(ENV_ID)
     assert isinstance(env, gym.wrappers.TimeLimit)
     assert isinstance(env.unwrapped, StationKeepingEnv)
@@ -223,7 +223,7 @@ def test_env_and_vector_env_fly_the_mapped_command():
     """The compiled steps use the same action map as ``action_to_physical``: one env step and
     one vector-env step equal the simulator's step under the mapped physical command."""
     from airship_gym import ConstantWind, Simulator
-    from airship_gym.vector import StationKeepingVectorEnv
+    from airship_gym.envs.vector import StationKeepingVectorEnv
 
     a = np.array([-0.5, 0.2, 0.3, -0.2, 0.1, 0.4, -0.6], dtype=np.float32)
     u = action_to_physical(a)
@@ -580,7 +580,7 @@ def test_heavy_airship_sinks_with_engines_off():
 # ---------------------------------------------------------------------------- rendering
 def test_rgb_array_render_shows_the_airship_where_it_is():
     pytest.importorskip("pygame")
-    from airship_gym import rendering
+    from airship_gym.envs import rendering
 
     env = gym.make(ENV_ID, render_mode="rgb_array", **CALM)
     env.reset(seed=0, options={"initial_state": at_station(N=10.0, E=-10.0)})

@@ -26,8 +26,8 @@ from hypothesis.extra import numpy as hnp
 from airship_gym import AirshipParams
 from airship_gym.dynamics import AirshipModel, core
 from airship_gym.envs import StationKeepingEnv
-from airship_gym.simulator import Simulator
-from airship_gym.vector import StationKeepingVectorEnv
+from airship_gym.envs.vector import StationKeepingVectorEnv
+from airship_gym.simulation.simulator import Simulator
 
 ROOT = Path(__file__).resolve().parent.parent
 P0 = AirshipParams.as800()

@@ -22,8 +22,8 @@ from airship_gym import AirshipModel
 from airship_gym.dynamics import core
 from airship_gym.envs.actions import action_to_physical, physical_to_action
 from airship_gym.envs.observation import OBS_DIM, observe, observe64
-from airship_gym.simulator import Simulator
-from airship_gym.wind import ConstantWind
+from airship_gym.simulation.simulator import Simulator
+from airship_gym.simulation.wind import ConstantWind
 
 WIND = np.array([-3.0, 0.0, 0.0])  # 3 m/s headwind for the airship heading north
 HEAVINESS = 0.05

@@ -91,7 +91,7 @@ def _by_hand(x, a, a_prev, radius=5.0, terminated=False) -> dict[str, float]:
 def test_the_env_and_the_vector_env_pay_the_formula_on_their_own_state():
     """The env's step: terms on the state after the step, the previous action zero after reset
     and the last clipped action after that."""
-    from airship_gym.vector import StationKeepingVectorEnv
+    from airship_gym.envs.vector import StationKeepingVectorEnv
 
     x0 = state(N=3.0, E=-2.0, D=1.5, phi=0.05, theta=-0.1, psi=0.3, u=0.5, p=0.05, r=-0.1)
     env = StationKeepingEnv(**CALM)
@@ -188,13 +188,13 @@ class _Constant:
 
 
 def _run(monkeypatch, path, ends=None, actions=(np.zeros(7),)):
-    import airship_gym.vector
+    import airship_gym.envs.vector
     from agents.eval_lib import run_episodes
     from agents.suites import EpisodeSpec
 
     monkeypatch.setattr(_ScriptedVectorEnv, "path", np.asarray(path, dtype=float))
     monkeypatch.setattr(_ScriptedVectorEnv, "ends", dict(ends or {}))
-    monkeypatch.setattr(airship_gym.vector, "StationKeepingVectorEnv", _ScriptedVectorEnv)
+    monkeypatch.setattr(airship_gym.envs.vector, "StationKeepingVectorEnv", _ScriptedVectorEnv)
     specs = [EpisodeSpec(index=i, seed=i, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)
              for i in range(len(path))]
     return run_episodes(_Constant(list(actions)), specs, max_episode_steps=len(path[0]))
@@ -323,7 +323,7 @@ def test_the_start_offset_is_uniform_over_a_disc_and_an_interval():
 
 def test_the_env_draws_its_start_from_its_own_offsets():
     """The vector env's 4,000 resets (the env's sampler, each row its own generator)."""
-    from airship_gym.vector import StationKeepingVectorEnv
+    from airship_gym.envs.vector import StationKeepingVectorEnv
 
     n, R, V = 4000, 6.0, 1.0
     venv = StationKeepingVectorEnv(num_envs=n, offset_horizontal=R, offset_vertical=V,
@@ -373,7 +373,7 @@ def test_sensor_standard_deviations_in_si_units_by_hand():
     assert SensorModel.as_built().vector() == pytest.approx(expect, rel=1e-12)
     # in the env: the roll entry sin(phi + n) at phi = 0 has sd 0.2 deg = 3.49e-3
     # (sd of a sample sd: sigma / sqrt(2 n))
-    from airship_gym.vector import StationKeepingVectorEnv
+    from airship_gym.envs.vector import StationKeepingVectorEnv
 
     n = 4000
     venv = StationKeepingVectorEnv(num_envs=n, sensor_noise=True, **CALM)

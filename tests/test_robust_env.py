@@ -16,10 +16,10 @@ from airship_gym.envs import kernels as K
 from airship_gym.envs.actions import action_to_physical
 from airship_gym.envs.avionics import ActuatorModel, SensorModel, actuator_response
 from airship_gym.envs.station_keeping import StationKeepingEnv
-from airship_gym.simulator import Simulator
-from airship_gym.uncertainty import ParameterDistribution
-from airship_gym.vector import StationKeepingVectorEnv
-from airship_gym.wind import ConstantWind, Gust
+from airship_gym.envs.vector import StationKeepingVectorEnv
+from airship_gym.parameters.uncertainty import ParameterDistribution
+from airship_gym.simulation.simulator import Simulator
+from airship_gym.simulation.wind import ConstantWind, Gust
 
 ALL_ON = dict(randomize=True, turbulence=1.0, gusts=True, actuators=True, sensor_noise=True,
               command_delay=True, integrator=True)
@@ -387,7 +387,7 @@ def test_curriculum_ramps_linearly_then_holds():
 
 
 def test_vector_env_takes_the_scale_through_the_sb3_adapter():
-    from airship_gym.vector import make_sb3_vec_env
+    from airship_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=2, seed=0, randomize=True)
     venv.env_method("set_uncertainty_scale", 0.0)

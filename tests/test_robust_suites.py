@@ -9,8 +9,8 @@ from agents.eval_lib import run_episodes
 from agents.policies import ConstantPolicy
 from agents.suites import make_suite, mismatch_airships
 from airship_gym import AirshipParams
-from airship_gym.uncertainty import ParameterDistribution
-from airship_gym.vector import StationKeepingVectorEnv
+from airship_gym.envs.vector import StationKeepingVectorEnv
+from airship_gym.parameters.uncertainty import ParameterDistribution
 
 
 def test_mismatch_airships_are_the_named_corners_and_draws():

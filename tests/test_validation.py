@@ -28,15 +28,15 @@ from airship_gym.envs.sampling import (
     holdable_vertical_wind_bound,
     holdable_wind_bound,
 )
-from airship_gym.simulator import MAX_SUBSTEPS, Simulator, substeps_for
-from airship_gym.validation import (
+from airship_gym.envs.vector import StationKeepingVectorEnv
+from airship_gym.simulation.simulator import MAX_SUBSTEPS, Simulator, substeps_for
+from airship_gym.util.validation import (
     InputTypeError,
     check_array,
     check_bool,
     check_output_dir,
     check_real,
 )
-from airship_gym.vector import StationKeepingVectorEnv
 
 ROOT = Path(__file__).resolve().parent.parent
 P0 = AirshipParams.as800()
@@ -352,7 +352,7 @@ def test_check_options_names_the_row():
 ])
 def test_sb3_set_options_names_the_argument_and_what_is_allowed(options, exc, match):
     pytest.importorskip("stable_baselines3")
-    from airship_gym.vector import make_sb3_vec_env
+    from airship_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=3, seed=0)
     # one row's options, the others None: only that row takes them
@@ -367,7 +367,7 @@ def test_sb3_set_options_names_the_argument_and_what_is_allowed(options, exc, ma
 @pytest.mark.parametrize("args", [(), (3,), ("dt", "radius")])
 def test_sb3_get_wrapper_attr_needs_one_attribute_name(args):
     pytest.importorskip("stable_baselines3")
-    from airship_gym.vector import make_sb3_vec_env
+    from airship_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=2)
     with pytest.raises(TypeError, match=r"env_method\('get_wrapper_attr', name\) takes one"):

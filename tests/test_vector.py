@@ -12,7 +12,8 @@ from gymnasium.vector import AutoresetMode
 
 import airship_gym  # noqa: F401  (registers the id)
 from airship_gym.envs import ENV_ID, OBS_DIM
-from airship_gym.vector import StationKeepingVectorEnv, make_sb3_vec_env
+from airship_gym.envs.sb3 import make_sb3_vec_env
+from airship_gym.envs.vector import StationKeepingVectorEnv
 
 # Short episodes in a small sphere: terminations, truncations and autoresets within ~100 steps.
 SHORT = {"max_distance": 9.0, "max_episode_steps": 25, "offset_horizontal": 8.0}

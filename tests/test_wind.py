@@ -11,8 +11,8 @@ from scipy.integrate import quad
 from scipy.signal import welch
 
 from airship_gym import ConstantWind, Simulator
-from airship_gym import wind as W
-from airship_gym.wind import (
+from airship_gym.simulation import wind as W
+from airship_gym.simulation.wind import (
     FT,
     GUST_SIZE,
     TURB_COEF_SIZE,
@@ -398,7 +398,7 @@ def test_second_order_closed_forms_equal_van_loan_and_lyapunov(T, dt):
     (Van Loan) and Lyapunov solver, for steps short and long against the time constant."""
     from scipy.linalg import cholesky, expm, solve_continuous_lyapunov
 
-    from airship_gym.wind import B_LP, B_LQ, B_PHI, _second_order_block
+    from airship_gym.simulation.wind import B_LP, B_LQ, B_PHI, _second_order_block
 
     A = np.array([[-1.0 / T, 0.0], [1.0 / T, -1.0 / T]])
     Qc = np.array([[2.0 / T, 0.0], [0.0, 0.0]])  # pi * B B^T with B = (sqrt(2 / (pi T)), 0)

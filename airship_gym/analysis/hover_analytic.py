@@ -39,8 +39,8 @@ import math
 
 import numpy as np
 
-from ..params import AirshipParams
-from ..validation import as_finite_array
+from ..parameters.airship import AirshipParams
+from ..util.validation import as_finite_array
 
 __all__ = [
     "hover_mass_matrices", "hover_coupled", "hover_longitudinal_exact", "hover_lateral_exact",

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..dynamics import core
 from ..dynamics.model import STATE_NAMES, AirshipModel
-from ..validation import as_finite_array
+from ..util.validation import as_finite_array
 
 __all__ = ["linearize", "longitudinal", "lateral", "coupling", "controllable_rank",
            "LONGITUDINAL_STATES",

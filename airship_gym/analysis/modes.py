@@ -32,8 +32,8 @@ import numpy as np
 
 from ..dynamics import core
 from ..dynamics.model import STATE_NAMES
-from ..params import AirshipParams
-from ..validation import as_finite_array
+from ..parameters.airship import AirshipParams
+from ..util.validation import as_finite_array
 
 __all__ = ["Mode", "poles", "modes", "mode_table", "DOF_OF_STATE", "LONGITUDINAL_DOFS",
            "LATERAL_DOFS"]

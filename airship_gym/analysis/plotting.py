@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..io import atomic_write_text
-from ..plotting import atomic_savefig
+from ..util.io import atomic_write_text
+from ..util.plotting import atomic_savefig
 from .loci import Locus
 
 __all__ = ["plot_loci", "atomic_write_text", "atomic_savefig"]

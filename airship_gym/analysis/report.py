@@ -331,7 +331,7 @@ def evaluate_claims(loci: Mapping[str, Mapping[str, Locus]], params=None) -> lis
         ``{"status", "measured", "why"}``. When no reason was written for the outcome found,
         ``why`` says so.
     """
-    from ..params import AirshipParams
+    from ..parameters.airship import AirshipParams
 
     ctx = _context(params if params is not None else AirshipParams.as800(), loci)
     rows = []

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics.model import AirshipModel
-from ..params import AirshipParams
+from ..parameters.airship import AirshipParams
 from .hover_analytic import (
     hover_pendulum_frequencies,
     pitch_polynomial_eq55,
@@ -285,7 +285,7 @@ def _revision() -> str:
                              text=True, check=True, cwd=here).stdout.strip()
         top = Path(subprocess.run(["git", "rev-parse", "--show-toplevel"], capture_output=True,
                                   text=True, check=True, cwd=here).stdout.strip())
-        paths = ["airship_gym/analysis", "airship_gym/dynamics", "airship_gym/params.py",
+        paths = ["airship_gym/analysis", "airship_gym/dynamics", "airship_gym/parameters",
                  "airship_gym/data", "scripts/poles.py"]
         dirty = subprocess.run(["git", "status", "--porcelain", "--", *paths],
                                capture_output=True, text=True, check=True,

@@ -45,7 +45,7 @@ from scipy.optimize import minimize
 
 from ..dynamics import core
 from ..dynamics.model import AirshipModel
-from ..validation import as_finite_array
+from ..util.validation import as_finite_array
 
 __all__ = ["TrimResult", "trim_hover", "trim_level_flight", "trim_station_keeping",
            "max_holdable_wind", "envelope_trim", "wind_from_relative_direction", "TRIM_TOL"]

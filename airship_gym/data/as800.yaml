@@ -10,7 +10,7 @@
 # AirshipParams from these values and are not listed here.
 #
 # `range: [low, high]` with `why`: the uncertainty of an estimate, drawn uniformly per episode
-# by the environments' `randomize=True` (airship_gym.uncertainty.ParameterDistribution). The
+# by the environments' `randomize=True` (airship_gym.parameters.uncertainty.ParameterDistribution). The
 # range of `mass` is of the heaviness (m - m_B) / m_B.
 name: AS800
 geometry:

@@ -1,4 +1,5 @@
-"""Packing of :class:`~airship_gym.params.AirshipParams` into the compiled core's flat vector.
+"""Packing of :class:`~airship_gym.parameters.airship.AirshipParams` into the compiled core's
+flat vector.
 
 The compiled right-hand side takes one float64 vector ``P`` (one array argument is the
 cheapest thing to pass into numba); the integer constants below name its slots. ``pack`` is
@@ -12,7 +13,7 @@ import math
 
 import numpy as np
 
-from ..params import AirshipParams
+from ..parameters.airship import AirshipParams
 
 N_FINS = 4
 MAX_STRIPS = 32

@@ -6,8 +6,8 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from ..params import AirshipParams
-from ..validation import InputTypeError, as_finite_array, check_array, check_choice, describe
+from ..parameters.airship import AirshipParams
+from ..util.validation import InputTypeError, as_finite_array, check_array, check_choice, describe
 from . import core
 from .layout import ACTION_NAMES, ACTION_UNITS, N_ACTIONS, action_bounds, pack
 

@@ -3,7 +3,7 @@
 ``airship_gym/StationKeeping-v0`` (the bare model, constant wind) and
 ``airship_gym/StationKeeping-v1`` (the robust task, :data:`ROBUST_DEFAULTS`):
 :class:`StationKeepingEnv` (``max_episode_steps=1200``, 120 s at 10 Hz), with
-:class:`airship_gym.vector.StationKeepingVectorEnv` as its ``vector_entry_point``::
+:class:`airship_gym.envs.vector.StationKeepingVectorEnv` as its ``vector_entry_point``::
 
     import gymnasium as gym
     import airship_gym
@@ -44,7 +44,7 @@ for _id, _kwargs in ((ENV_ID, {}), (ROBUST_ENV_ID, ROBUST_DEFAULTS)):
         gym.register(
             id=_id,
             entry_point="airship_gym.envs.station_keeping:StationKeepingEnv",
-            vector_entry_point="airship_gym.vector:StationKeepingVectorEnv",
+            vector_entry_point="airship_gym.envs.vector:StationKeepingVectorEnv",
             max_episode_steps=MAX_EPISODE_STEPS,
             kwargs=dict(_kwargs),
         )

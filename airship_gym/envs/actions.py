@@ -42,8 +42,8 @@ import numpy as np
 from numba import njit
 
 from ..dynamics.layout import N_ACTIONS, action_bounds
-from ..params import AirshipParams
-from ..validation import as_finite_array
+from ..parameters.airship import AirshipParams
+from ..util.validation import as_finite_array
 
 __all__ = ["SPEED_COMMANDED", "action_to_physical", "default_action_bounds", "physical_to_action"]
 

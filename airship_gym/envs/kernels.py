@@ -4,7 +4,7 @@ The single environment calls :func:`env_step` once per step, the vector environm
 :func:`vec_step` once per step for all airships; both run the same per-airship
 :func:`step_core`, which calls the model's RK4 (:func:`airship_gym.dynamics.core.rk4`), the
 action mapping, the actuator model (:func:`airship_gym.envs.avionics.actuator_response`), the
-turbulence and gust kernels of :mod:`airship_gym.wind`,
+turbulence and gust kernels of :mod:`airship_gym.simulation.wind`,
 :func:`~airship_gym.envs.rewards.reward_terms_into` and
 :func:`~airship_gym.envs.observation.observe_into`. Python keeps only what is cheap there.
 
@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import core
-from ..wind import (
+from ..simulation.wind import (
     GUST_SIZE,
     TURB_COEF_SIZE,
     TURB_NOISE,

@@ -52,7 +52,7 @@ from numba import njit
 
 from ..dynamics import core
 from ..dynamics.layout import ACTION_NAMES, N_ACTIONS
-from ..validation import as_finite_array
+from ..util.validation import as_finite_array
 
 __all__ = ["DEFAULT_SCALES", "OBS_DIM", "OBS_HIGH", "OBS_NAMES", "observe", "observe64",
            "observe_into", "observation_bounds"]

@@ -41,7 +41,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics.layout import N_ACTIONS
-from ..validation import as_finite_array
+from ..util.validation import as_finite_array
 
 __all__ = ["REWARD_TERMS", "RewardWeights", "reward_terms", "reward_terms_into"]
 

@@ -17,9 +17,10 @@ import numpy as np
 
 from ..dynamics import AirshipModel, core
 from ..dynamics.layout import MAX_STRIPS, N_FINS
-from ..params import AirshipParams
-from ..uncertainty import ParameterDistribution
-from ..validation import (
+from ..parameters.airship import AirshipParams
+from ..parameters.uncertainty import ParameterDistribution
+from ..simulation.wind import Gust, GustDistribution, gusts_from_spec, turbulence_from_spec
+from ..util.validation import (
     InputTypeError,
     check_array,
     check_bool,
@@ -30,7 +31,6 @@ from ..validation import (
     describe,
     named,
 )
-from ..wind import Gust, GustDistribution, gusts_from_spec, turbulence_from_spec
 
 __all__ = ["WIND_DISTRIBUTIONS", "ENVELOPE_FRACTION", "Envelope", "Episode", "EpisodeConfig",
            "CheckedOptions", "check_options", "holdable_vertical_wind_bound",
@@ -227,8 +227,9 @@ class EpisodeConfig:
         ranges above); None without randomization.
     turbulence : None, float or dict
         Dryden turbulence of each episode's mean wind
-        (:func:`airship_gym.wind.turbulence_from_spec`): None, a scale on the handbook
-        intensities, or the keyword arguments of :class:`~airship_gym.wind.DrydenTurbulence`.
+        (:func:`airship_gym.simulation.wind.turbulence_from_spec`): None, a scale on the handbook
+        intensities, or the keyword arguments of
+        :class:`~airship_gym.simulation.wind.DrydenTurbulence`.
     gusts : None, Gust or GustDistribution
         A fixed gust in every episode, or one drawn per episode.
     dt : float

@@ -12,10 +12,10 @@ from gymnasium import spaces
 
 from ..dynamics import AirshipModel
 from ..dynamics.layout import ACTION_NAMES, N_ACTIONS
-from ..params import AirshipParams
-from ..simulator import MAX_SUBSTEPS, substeps_for
-from ..uncertainty import ParameterDistribution
-from ..validation import (
+from ..parameters.airship import AirshipParams
+from ..parameters.uncertainty import ParameterDistribution
+from ..simulation.simulator import MAX_SUBSTEPS, substeps_for
+from ..util.validation import (
     InputTypeError,
     check_array,
     check_bool,
@@ -100,7 +100,7 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
 
 
 #: Largest control period, s: the compiled step splits it into RK4 substeps of at most
-#: 0.05 s, at most :data:`airship_gym.simulator.MAX_SUBSTEPS` of them.
+#: 0.05 s, at most :data:`airship_gym.simulation.simulator.MAX_SUBSTEPS` of them.
 MAX_DT = MAX_SUBSTEPS * 0.05
 
 
@@ -119,10 +119,10 @@ class StationKeepingEnv(gym.Env):
     with each command held for ``dt`` seconds (RK4 with substeps of at most 0.05 s).
 
     The air can be turbulent (Dryden, MIL-F-8785C low altitude, carried past the station by
-    the mean wind, :mod:`airship_gym.wind`) and gusty (1-cosine gusts in time); the airship can
-    be drawn per episode from the uncertainty of its estimated parameters
-    (:class:`airship_gym.uncertainty.ParameterDistribution`), its actuators can lag and be
-    rate-limited, its sensors noisy, its commands delayed one step
+    the mean wind, :mod:`airship_gym.simulation.wind`) and gusty (1-cosine gusts in time); the
+    airship can be drawn per episode from the uncertainty of its estimated parameters
+    (:class:`airship_gym.parameters.uncertainty.ParameterDistribution`), its actuators can lag
+    and be rate-limited, its sensors noisy, its commands delayed one step
     (:mod:`airship_gym.envs.avionics`). ``v0`` has all of this off on its defaults (the bare
     model of the paper); ``v1`` has it on and observes the integrated position error (see
     Version History).
@@ -520,9 +520,9 @@ class StationKeepingEnv(gym.Env):
 
     # ------------------------------------------------------------------ rendering
     def render_snapshot(self):
-        """What the renderer draws (see :class:`airship_gym.rendering.Snapshot`)."""
-        from ..rendering import Snapshot
+        """What the renderer draws (see :class:`airship_gym.envs.rendering.Snapshot`)."""
         from .actions import action_to_physical
+        from .rendering import Snapshot
 
         E = self._E
         u = action_to_physical(E[K.E_PREV:K.E_PREV + 7], self.model.action_low,
@@ -543,7 +543,7 @@ class StationKeepingEnv(gym.Env):
         if self.episode is None:
             raise gym.error.ResetNeeded("call reset() before render()")
         if self._renderer is None:
-            from ..rendering import StationKeepingRenderer
+            from .rendering import StationKeepingRenderer
 
             self._renderer = StationKeepingRenderer(render_mode=self.render_mode,
                                                     fps=self.metadata["render_fps"])

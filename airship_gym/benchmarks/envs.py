@@ -11,7 +11,7 @@ import time
 import gymnasium as gym
 import numpy as np
 
-from . import ENV_ID
+from ..envs import ENV_ID
 
 __all__ = ["bench_env_step", "bench_env_vs_pendulum", "bench_gym_step", "bench_ppo_env_share",
            "bench_vector_env", "bench_vector_robust", "benchmark_rows"]
@@ -58,7 +58,7 @@ def bench_env_vs_pendulum(n_steps: int = 50_000, repeats: int = 3) -> dict[str, 
 
 def bench_vector_env(num_envs: int = 1024, n_steps: int = 300, seed: int = 0,
                      **env_kwargs) -> float:
-    """Airship-steps per second of :class:`~airship_gym.vector.StationKeepingVectorEnv`
+    """Airship-steps per second of :class:`~airship_gym.envs.vector.StationKeepingVectorEnv`
     (``gym.make_vec`` with the vector entry point, next-step autoreset, random actions)."""
     envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
                         **env_kwargs)
@@ -80,7 +80,7 @@ def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int =
     """Share of SB3 PPO's wall time spent in the environment.
 
     Trains PPO (``MlpPolicy``, ``n_steps=256`` per env, defaults otherwise, CPU) for
-    ``timesteps`` on :func:`~airship_gym.vector.make_sb3_vec_env` under ``VecMonitor`` and
+    ``timesteps`` on :func:`~airship_gym.envs.sb3.make_sb3_vec_env` under ``VecMonitor`` and
     ``VecNormalize``, timing the adapter's ``reset`` and ``step_wait``. ``torch_threads``
     (1 by default: fastest for this small MLP; None keeps torch's setting). Returns
     ``total_s``, ``env_s``, ``share`` (env_s / total_s) and ``fps`` (timesteps per second).
@@ -89,7 +89,7 @@ def bench_ppo_env_share(timesteps: int = 32_768, num_envs: int = 16, seed: int =
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from ..vector import make_sb3_vec_env
+    from ..envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs, seed=seed)
     spent = [0.0]
@@ -153,7 +153,7 @@ def bench_vector_robust(num_envs: int = 1024, n_steps: int = 1300, repeats: int 
     interleaved, medians of ``repeats``. 1300 steps: every airship truncates at 1200 and
     resets once, so the per-episode costs (drawing the airship, discretizing its turbulence)
     are counted as often as in training."""
-    from . import ROBUST_DEFAULTS
+    from ..envs import ROBUST_DEFAULTS
 
     cases = {"calm": {}, "turbulence_randomized": {"turbulence": 1.0, "randomize": True},
              "v1": dict(ROBUST_DEFAULTS)}

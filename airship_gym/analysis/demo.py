@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .analysis import hover_pendulum_frequencies
-from .dynamics.model import AirshipModel
-from .simulator import Simulator
-from .wind import ConstantWind
+from ..dynamics.model import AirshipModel
+from ..simulation.simulator import Simulator
+from ..simulation.wind import ConstantWind
+from .hover_analytic import hover_pendulum_frequencies
 
 __all__ = ["DriftResult", "drift_and_swing", "measured_period"]
 
@@ -71,7 +71,7 @@ def drift_and_swing(wind_ned=(-2.0, -2.0, 0.0), seconds: float = 120.0, dt: floa
 
 def plot_drift(result: DriftResult, path) -> None:
     """Write a PNG: ground track with the wind, attitude, and airspeed against time."""
-    from .plotting import atomic_savefig, pyplot
+    from ..util.plotting import atomic_savefig, pyplot
 
     plt = pyplot()
     s, t = result.states, result.t

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import core
-from .params import AirshipParams
+from ..dynamics import core
+from ..parameters.airship import AirshipParams
 
 __all__ = ["Snapshot", "StationKeepingRenderer"]
 

@@ -1,6 +1,7 @@
 """Stable-Baselines3 ``VecEnv`` face of the batched station-keeping engine.
 
-Imported lazily by :mod:`airship_gym.vector` (Stable-Baselines3 is an optional dependency).
+Needs Stable-Baselines3 (the ``train`` extra); :mod:`airship_gym.envs.vector`, which it
+adapts, does not import it.
 """
 
 from __future__ import annotations
@@ -13,10 +14,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from .validation import InputTypeError, describe
+from ..util.validation import InputTypeError, describe
 from .vector import PER_ENV_ATTRS, StationKeepingVectorEnv
 
-__all__ = ["StationKeepingSB3VecEnv"]
+__all__ = ["DEFAULT_INFO_KEYS", "StationKeepingSB3VecEnv", "make_sb3_vec_env"]
 
 #: Keys of each sub-environment's info dict by default (plus ``TimeLimit.truncated`` always
 #: and ``terminal_observation`` at the end of an episode, as SB3's DummyVecEnv gives).
@@ -48,7 +49,7 @@ class StationKeepingSB3VecEnv(VecEnv):
     Notes
     -----
     ``get_attr`` serves the per-environment attributes of
-    :data:`airship_gym.vector.PER_ENV_ATTRS` and, for any other name, the attribute of the
+    :data:`airship_gym.envs.vector.PER_ENV_ATTRS` and, for any other name, the attribute of the
     shared configuration (a never-stepped :class:`StationKeepingEnv`, e.g. ``render_mode``,
     ``metadata``, ``spec``, ``dt``, ``radius``, ``observation_space``). ``env_method``
     supports ``"render"`` and ``"get_wrapper_attr"``; ``set_attr`` is not supported (the
@@ -74,7 +75,7 @@ class StationKeepingSB3VecEnv(VecEnv):
 
     @staticmethod
     def _step_keys() -> Iterable[str]:
-        from .envs.rewards import REWARD_TERMS
+        from .rewards import REWARD_TERMS
 
         return (f"reward_{t}" for t in REWARD_TERMS)
 
@@ -215,3 +216,21 @@ class StationKeepingSB3VecEnv(VecEnv):
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
         """The airships are not gymnasium envs with wrappers: always False."""
         return [False] * len(self._indices(indices))
+
+
+def make_sb3_vec_env(num_envs: int = 8, seed: int | None = None, **env_kwargs
+                     ) -> StationKeepingSB3VecEnv:
+    """An SB3 ``VecEnv`` of ``num_envs`` station-keeping airships, seeded ``seed + i`` at the
+    first reset. ``env_kwargs`` go to :class:`StationKeepingSB3VecEnv` (``max_episode_steps``,
+    ``info_keys``, ``render_mode`` and the single env's arguments)::
+
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+        venv = VecNormalize(VecMonitor(make_sb3_vec_env(16, seed=0)))
+        PPO("MlpPolicy", venv).learn(100_000)
+    """
+    env = StationKeepingSB3VecEnv(num_envs=num_envs, **env_kwargs)
+    if seed is not None:
+        env.seed(seed)
+    return env

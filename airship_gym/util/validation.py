@@ -8,7 +8,7 @@ says what is allowed::
     >>> check_real("0.1", "dt", low=0.0, low_open=True)
     Traceback (most recent call last):
     ...
-    airship_gym.validation.InputTypeError: dt must be a finite real number > 0, got '0.1' (str)
+    airship_gym.util.validation.InputTypeError: dt must be a finite real number > 0, got '0.1' (str)
 
 Rules: booleans are ``True``/``False`` only (``"False"``, ``0`` or ``[False]`` are refused, not
 read as truthy); numbers are real (``bool``, ``str`` and ``complex`` are refused, not

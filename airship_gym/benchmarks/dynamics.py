@@ -13,10 +13,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .dynamics import core
-from .dynamics.model import AirshipModel
-from .simulator import Simulator, substeps_for
-from .wind import ConstantWind
+from ..dynamics import core
+from ..dynamics.model import AirshipModel
+from ..simulation.simulator import Simulator, substeps_for
+from ..simulation.wind import ConstantWind
 
 __all__ = ["median_rate", "bench_pendulum", "bench_derivatives", "bench_simulator_step",
            "bench_batched_step", "typical_state"]

@@ -28,7 +28,7 @@ def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
     stepping the environment."""
     import torch
 
-    from .train_lib import load_hyperparams, make_model, make_training_env
+    from agents.train_lib import load_hyperparams, make_model, make_training_env
 
     torch.set_num_threads(torch_threads)
     hp = load_hyperparams()

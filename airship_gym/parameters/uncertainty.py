@@ -1,0 +1,184 @@
+"""The airship drawn from its uncertainty: a distribution over the estimated parameters.
+
+Every AS800 value but the geometry is an engineering estimate (tag E in
+``airship_gym/data/as800.yaml``). The data file gives each estimate that matters for station
+keeping a ``range: [low, high]`` with a one-line ``why``; :class:`ParameterDistribution` draws
+each uniformly and independently. The range of ``mass`` is of the heaviness
+``(m - m_B) / m_B``; every other range is in the field's own unit (degree fields in degrees in
+the file, radians here).
+
+The environments draw one airship per episode with ``randomize=True``
+(:func:`airship_gym.envs.sampling.sample_episode`); the evaluation suite ``mismatch`` uses
+fixed, named airships and draws of this distribution.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+import yaml
+
+from .airship import _DEGREE_FIELDS, _GROUP_PREFIX, NON_PARAMETER_GROUPS, AirshipParams
+
+__all__ = ["HEAVINESS", "ParameterDistribution"]
+
+#: Name of the heaviness ``(m - m_B) / m_B`` among the distribution's fields (it replaces
+#: ``mass``).
+HEAVINESS = "heaviness"
+
+
+def _ranges_from_mapping(data) -> dict[str, tuple[float, float, str]]:
+    out = {}
+    for group, entries in data.items():
+        if group == "name" or group in NON_PARAMETER_GROUPS or not isinstance(entries, Mapping):
+            continue
+        prefix = _GROUP_PREFIX.get(group, "")
+        for key, entry in entries.items():
+            if not isinstance(entry, Mapping) or "range" not in entry:
+                continue
+            name = prefix + key
+            lo, hi = entry["range"]
+            if name == "mass":
+                name = HEAVINESS
+            elif name in _DEGREE_FIELDS:
+                lo, hi = math.radians(float(lo)), math.radians(float(hi))
+            out[name] = (lo, hi, str(entry.get("why", "")))
+    return out
+
+
+@dataclass(frozen=True)
+class ParameterDistribution:
+    """Independent uniform ranges over airship parameters.
+
+    Parameters
+    ----------
+    ranges : mapping
+        ``field -> (low, high)`` (or ``(low, high, why)``): input fields of
+        :class:`~airship_gym.parameters.airship.AirshipParams` in their own units, or
+        ``"heaviness"``.
+    base : AirshipParams, optional
+        The airship the draws modify (the AS800 if omitted).
+
+    Raises
+    ------
+    ValueError
+        For an unknown field, a non-finite bound, ``low > high``, or a range whose end makes
+        the airship invalid (each end is tried when the distribution is built, so a bad range
+        fails here and not in an episode).
+    """
+
+    ranges: Mapping
+    base: AirshipParams | None = None
+
+    def __post_init__(self) -> None:
+        base = self.base if self.base is not None else AirshipParams.as800()
+        object.__setattr__(self, "base", base)
+        if not isinstance(self.ranges, Mapping):
+            raise TypeError(f"ranges must be a mapping field -> (low, high), got "
+                            f"{type(self.ranges).__name__}")
+        fields = {r[0] for r in base.table()} | {HEAVINESS}
+        clean: dict[str, tuple[float, float]] = {}
+        why: dict[str, str] = {}
+        for name, r in self.ranges.items():
+            if name not in fields or name == "mass":
+                raise ValueError(f"ranges: unknown parameter {name!r}; valid: heaviness and "
+                                 "the numeric input fields of AirshipParams")
+            try:
+                lo, hi = float(r[0]), float(r[1])
+            except (TypeError, ValueError, IndexError, KeyError):
+                raise ValueError(f"ranges[{name!r}] must be (low, high), got {r!r}") from None
+            if isinstance(r[0], bool) or isinstance(r[1], bool):
+                raise TypeError(f"ranges[{name!r}] must hold numbers, got {r!r}")
+            if not (math.isfinite(lo) and math.isfinite(hi)) or lo > hi:
+                raise ValueError(f"ranges[{name!r}] must be finite with low <= high, got "
+                                 f"({lo}, {hi})")
+            clean[name] = (lo, hi)
+            why[name] = str(r[2]) if len(r) > 2 else ""
+        object.__setattr__(self, "ranges", clean)
+        object.__setattr__(self, "why", why)
+        object.__setattr__(self, "names", tuple(clean))
+        for name, (lo, hi) in clean.items():
+            for v in (lo, hi):
+                try:
+                    self._apply({name: v})
+                except ValueError as e:
+                    raise ValueError(f"ranges[{name!r}] = ({lo}, {hi}) makes the airship "
+                                     f"invalid at {v}: {e}") from None
+
+    @classmethod
+    def from_file(cls, path=None, base: AirshipParams | None = None) -> ParameterDistribution:
+        """The ranges written in a parameter file (the packaged AS800 file if omitted)."""
+        if path is None:
+            text = resources.files("airship_gym").joinpath("data/as800.yaml").read_text()
+            source = "as800.yaml"
+        else:
+            with open(path) as fh:
+                text = fh.read()
+            source = str(path)
+        data = yaml.safe_load(text)
+        if not isinstance(data, Mapping):
+            raise ValueError(f"{source}: expected a mapping of parameter groups")
+        try:
+            ranges = _ranges_from_mapping(data)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"{source}: bad range ({e})") from None
+        if base is None and path is not None:
+            base = AirshipParams.from_file(path)
+        return cls(ranges, base)
+
+    @property
+    def n_uniforms(self) -> int:
+        """How many uniforms :meth:`draw` consumes (one per field)."""
+        return len(self.names)
+
+    def with_ranges(self, **changes) -> ParameterDistribution:
+        """A copy with some ranges replaced (``name=(low, high)``) or removed (``name=None``)."""
+        r = {k: (*v, self.why.get(k, "")) for k, v in self.ranges.items()}
+        for k, v in changes.items():
+            if v is None:
+                r.pop(k, None)
+            else:
+                r[k] = v
+        return ParameterDistribution(r, self.base)
+
+    def values(self, z) -> dict[str, float]:
+        """The field values of uniforms ``z`` in [0, 1) (one per field, in :attr:`names`)."""
+        z = np.asarray(z, dtype=np.float64)
+        if z.shape != (self.n_uniforms,):
+            raise ValueError(f"z must have shape ({self.n_uniforms},), got {z.shape}")
+        return {n: lo + (hi - lo) * float(zi)
+                for (n, (lo, hi)), zi in zip(self.ranges.items(), z, strict=True)}
+
+    def _apply(self, values: Mapping) -> AirshipParams:
+        changes = {k: v for k, v in values.items() if k != HEAVINESS}
+        if HEAVINESS in values:  # one replace: mass = (1 + heaviness) rho Vol
+            changes["mass"] = (1.0 + values[HEAVINESS]) * self.base.rho * self.base.volume
+        return self.base.replace(**changes) if changes else self.base
+
+    def draw(self, z, scale: float = 1.0) -> AirshipParams:
+        """The airship of uniforms ``z`` (see :meth:`values`); ``scale`` in [0, 1] shrinks
+        every range about the base airship's value (0: the base airship; a curriculum)."""
+        values = self.values(z)
+        if scale != 1.0:
+            if not (0.0 <= scale <= 1.0):
+                raise ValueError(f"scale must be in [0, 1], got {scale!r}")
+            for n, v in values.items():
+                nominal = self.base.heaviness if n == HEAVINESS else getattr(self.base, n)
+                values[n] = nominal + scale * (v - nominal)
+        return self._apply(values)
+
+    def sample(self, rng: np.random.Generator) -> AirshipParams:
+        """One airship drawn with ``rng``."""
+        return self.draw(rng.random(self.n_uniforms))
+
+    def table(self) -> list[tuple[str, float, float, float, str]]:
+        """Rows ``(field, nominal, low, high, why)``."""
+        rows = []
+        for n, (lo, hi) in self.ranges.items():
+            nominal = self.base.heaviness if n == HEAVINESS else getattr(self.base, n)
+            rows.append((n, float(nominal), lo, hi, self.why.get(n, "")))
+        return rows
