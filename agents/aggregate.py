@@ -1,0 +1,320 @@
+"""Results across seeds: the trials of a sweep judged per configuration with rliable.
+
+A configuration is everything of a trial but its seed (its point of the sweep's space). Its
+score matrix has one row per seed and one column per wind bin of the final suite (``small``:
+5 bins of 20 episodes, 0-5 m/s), each entry the TWR5 after 30 s of that seed in that bin; the
+bins are the tasks of rliable's stratified bootstrap (runs are resampled within each bin), and
+the mean over the bins is the suite's mean. Per configuration the report holds
+
+- the interquartile mean (IQM: the mean of the middle 50 % of all entries, ``scipy``'s
+  ``trim_mean(., 0.25)``) and the mean, each with its 95 % stratified bootstrap confidence
+  interval (rliable ``get_interval_estimates``, percentile method);
+- the fraction of seeds whose policy passes the closed-loop check at every windy point;
+- seeds, timesteps, wall time and timesteps/s of the training;
+
+between configurations the probability of improvement ``P(X > Y)`` (rliable: the mean over
+bins of ``P(x > y) + P(x = y) / 2`` for a run of each, with its interval), and the
+performance profiles (the fraction of runs-and-bins scoring above ``tau``) as a PNG. Everything
+is read from the trials' ``results.json`` files (:func:`agents.sweep.run_trial`), so
+:func:`write_report` rebuilds the report from a sweep folder alone.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import logging
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .io import atomic_write_json, atomic_write_text
+
+__all__ = ["load_trials", "config_label", "group_trials", "score_matrix", "iqm",
+           "interval_estimates", "probability_of_improvement", "improvement_estimates",
+           "plot_performance_profiles", "aggregate", "markdown", "write_report"]
+
+#: The score of the report: TWR5 after 30 s on the final suite.
+METRIC = "twr5_after30"
+#: Pairs of configurations beyond which the probability of improvement is given only
+#: against the configuration with the best IQM.
+_MAX_ALL_PAIRS = 6
+
+
+def load_trials(directory: str | Path) -> tuple[list[dict], list[str]]:
+    """The ``results.json`` of every trial under ``directory``, and the trial folders
+    (holding ``attempts.jsonl``) that have none (failed or unfinished), relative names.
+
+    Raises
+    ------
+    ValueError
+        For a ``results.json`` that is not JSON or not of this format.
+    """
+    from .sweep import RESULTS_FORMAT
+
+    directory = Path(directory)
+    trials, done = [], set()
+    for path in sorted(directory.rglob("results.json")):
+        try:
+            r = json.loads(path.read_text())
+        except ValueError as e:
+            raise ValueError(f"{path} is not JSON ({e})") from None
+        if not isinstance(r, dict) or r.get("format") != RESULTS_FORMAT \
+                or not {"seed", "point", "final"} <= set(r):
+            raise ValueError(f"{path} is not a format-{RESULTS_FORMAT} trial results file")
+        r["path"] = str(path.relative_to(directory))
+        trials.append(r)
+        done.add(path.parent.parent)
+    missing = sorted(str(p.parent.relative_to(directory))
+                     for p in directory.rglob("attempts.jsonl") if p.parent not in done)
+    return trials, missing
+
+
+def config_label(point: Mapping[str, Any]) -> str:
+    """A configuration's name: its space values, ``key=value`` in key order."""
+    if not point:
+        return "base"
+    return ", ".join(f"{k}={_fmt_value(point[k])}" for k in sorted(point))
+
+
+def _fmt_value(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return json.dumps(v) if isinstance(v, (dict, list)) else str(v)
+
+
+def group_trials(trials: Sequence[dict]) -> dict[str, list[dict]]:
+    """Trials by configuration (:func:`config_label`), each list in seed order."""
+    groups: dict[str, list[dict]] = {}
+    for t in trials:
+        groups.setdefault(config_label(t["point"]), []).append(t)
+    return {k: sorted(v, key=lambda t: t["seed"]) for k, v in sorted(groups.items())}
+
+
+def score_matrix(trials: Sequence[dict], metric: str = METRIC) -> np.ndarray:
+    """Scores of the trials, (seeds, wind bins) of the final suite.
+
+    Raises
+    ------
+    ValueError
+        When the trials were evaluated on different suites or bins.
+    """
+    if not trials:
+        raise ValueError("score_matrix needs at least one trial")
+    suites = {(t["final"]["suite"], len(t["final"]["by_wind_bin"])) for t in trials}
+    if len(suites) != 1:
+        raise ValueError(f"trials evaluated on different suites or bins: {sorted(suites)}")
+    return np.array([[b[metric] for b in t["final"]["by_wind_bin"]] for t in trials],
+                    dtype=float)
+
+
+def iqm(scores: np.ndarray) -> float:
+    """Interquartile mean of all entries (rliable's ``aggregate_iqm``)."""
+    from rliable import metrics
+
+    return float(metrics.aggregate_iqm(np.asarray(scores, dtype=float)))
+
+
+@contextlib.contextmanager
+def _quiet():
+    """rliable logs a line per estimate (the root logger) and arch warns of its own
+    random_state argument."""
+    before = logging.root.manager.disable
+    logging.disable(max(before, logging.INFO))
+    try:
+        with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+            warnings.simplefilter("ignore", FutureWarning)
+            yield
+    finally:
+        logging.disable(before)
+
+
+def interval_estimates(score_dict: Mapping[str, np.ndarray], reps: int = 10_000,
+                       seed: int = 0) -> dict[str, dict[str, list[float]]]:
+    """IQM and mean of each score matrix with their 95 % stratified bootstrap intervals.
+
+    Returns
+    -------
+    dict
+        ``{name: {"iqm": [point, low, high], "mean": [point, low, high]}}``.
+    """
+    from rliable import library as rly
+    from rliable import metrics
+
+    def func(x):
+        return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
+
+    with _quiet():
+        point, ci = rly.get_interval_estimates(
+            {k: np.asarray(v, dtype=float) for k, v in score_dict.items()}, func,
+            reps=int(reps), random_state=np.random.RandomState(seed))
+    return {k: {"iqm": [float(point[k][0]), float(ci[k][0, 0]), float(ci[k][1, 0])],
+                "mean": [float(point[k][1]), float(ci[k][0, 1]), float(ci[k][1, 1])]}
+            for k in score_dict}
+
+
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """``P(X > Y)``: the mean over tasks (columns) of ``P(x > y) + P(x = y) / 2`` for a run
+    ``x`` of X and ``y`` of Y (rliable's Mann-Whitney form; 1 when every run of X beats every
+    run of Y in every task, 0.5 for identical sets)."""
+    from rliable import metrics
+
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1]:
+        raise ValueError(f"x and y must be (runs, tasks) with the same tasks, got {x.shape} "
+                         f"and {y.shape}")
+    return float(metrics.probability_of_improvement(x, y))
+
+
+def improvement_estimates(score_dict: Mapping[str, np.ndarray], pairs: Sequence[tuple[str, str]],
+                          reps: int = 10_000, seed: int = 0) -> list[dict[str, Any]]:
+    """``P(X > Y)`` of each pair with its 95 % stratified bootstrap interval."""
+    from rliable import library as rly
+
+    if not pairs:
+        return []
+    data = {f"{a} > {b}": [np.asarray(score_dict[a], float), np.asarray(score_dict[b], float)]
+            for a, b in pairs}
+    with _quiet():
+        point, ci = rly.get_interval_estimates(
+            data, lambda x, y: np.array([probability_of_improvement(x, y)]), reps=int(reps),
+            random_state=np.random.RandomState(seed))
+    return [{"x": a, "y": b, "probability": float(point[f"{a} > {b}"][0]),
+             "ci": [float(ci[f"{a} > {b}"][0, 0]), float(ci[f"{a} > {b}"][1, 0])]}
+            for a, b in pairs]
+
+
+def plot_performance_profiles(score_dict: Mapping[str, np.ndarray], path: str | Path,
+                              reps: int = 2000, seed: int = 0) -> Path:
+    """The performance profiles (fraction of runs-and-bins with a score above ``tau``, with
+    95 % intervals) of each configuration, as a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from rliable import library as rly
+    from rliable import plot_utils
+
+    taus = np.linspace(0.0, 1.0, 101)
+    np.random.seed(seed)  # noqa: NPY002 - rliable's profile bootstrap draws from it
+    with _quiet():
+        profiles, cis = rly.create_performance_profile(
+            {k: np.asarray(v, float) for k, v in score_dict.items()}, taus, reps=int(reps))
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    colors = dict(zip(profiles, plt.rcParams["axes.prop_cycle"].by_key()["color"] * 10,
+                      strict=False))
+    plot_utils.plot_performance_profiles(profiles, taus, performance_profile_cis=cis, ax=ax,
+                                         colors=colors, xlabel=r"TWR5 after 30 s ($\tau$)",
+                                         ylabel=r"fraction of runs and bins $> \tau$")
+    ax.legend([plt.Line2D([0], [0], color=colors[k]) for k in profiles], list(profiles),
+              fontsize=8, loc="lower left")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _mean(values) -> float | None:
+    v = [x for x in values if x is not None]
+    return float(np.mean(v)) if v else None
+
+
+def aggregate(trials: Sequence[dict], reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """The report of the trials (module docstring): per configuration and between them."""
+    groups = group_trials(trials)
+    if not groups:
+        raise ValueError("no trial has a results.json: nothing to report")
+    scores = {k: score_matrix(v) for k, v in groups.items()}
+    shapes = {m.shape[1] for m in scores.values()}
+    if len(shapes) != 1:
+        raise ValueError("configurations evaluated on different wind bins")
+    est = interval_estimates(scores, reps=reps, seed=seed)
+    configs = []
+    for name, ts in groups.items():
+        checks = [t["closed_loop"] for t in ts if t.get("closed_loop") is not None]
+        passed = sum(bool(c["windy_all_pass"]) for c in checks)
+        m = scores[name]
+        configs.append({
+            "name": name, "point": ts[0]["point"], "seeds": [t["seed"] for t in ts],
+            "runs": len(ts), "suite": ts[0]["final"]["suite"],
+            "iqm": est[name]["iqm"], "mean": est[name]["mean"],
+            "per_seed": [float(x) for x in m.mean(axis=1)],
+            "per_bin": [float(x) for x in m.mean(axis=0)],
+            "closed_loop_checked": len(checks), "closed_loop_passed": passed,
+            "closed_loop_pass_fraction": passed / len(checks) if checks else None,
+            "timesteps": _mean(t["timesteps"] for t in ts),
+            "wall_seconds": _mean(t["wall_seconds"] for t in ts),
+            "timesteps_per_second": _mean(t["timesteps_per_second"] for t in ts),
+            "attempts": int(sum(t.get("attempts", 1) for t in ts))})
+    names = list(groups)
+    if len(names) <= _MAX_ALL_PAIRS:
+        pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
+    else:
+        best = max(configs, key=lambda c: c["iqm"][0])["name"]
+        pairs = [(best, b) for b in names if b != best]
+    return {"metric": f"{METRIC} on the final suite, tasks = its wind bins",
+            "reps": int(reps), "seed": int(seed), "configurations": configs,
+            "improvement": improvement_estimates(scores, pairs, reps=reps, seed=seed)}
+
+
+def _f(v, digits: int = 3) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    return f"{v:.{digits}f}"
+
+
+def markdown(report: Mapping[str, Any]) -> str:
+    """The report as markdown tables."""
+    cs = report["configurations"]
+    lines = [f"TWR5 after 30 s on `{cs[0]['suite']}` per configuration: IQM and mean over "
+             "seeds and wind bins with 95 % stratified bootstrap intervals "
+             f"({report['reps']} resamples); closed-loop check passed at every windy point.",
+             "", "| configuration | seeds | IQM [95 % CI] | mean [95 % CI] | closed-loop pass "
+             "| timesteps | train time (s) | timesteps/s |",
+             "|---|---:|---|---|---:|---:|---:|---:|"]
+    for c in cs:
+        frac = c["closed_loop_pass_fraction"]
+        check = "-" if frac is None else (f"{c['closed_loop_passed']}/"
+                                          f"{c['closed_loop_checked']} ({frac:.2f})")
+        lines.append(
+            f"| {c['name']} | {c['runs']} | {_f(c['iqm'][0])} [{_f(c['iqm'][1])}, "
+            f"{_f(c['iqm'][2])}] | {_f(c['mean'][0])} [{_f(c['mean'][1])}, "
+            f"{_f(c['mean'][2])}] | {check} | {_f(c['timesteps'], 0)} | "
+            f"{_f(c['wall_seconds'], 0)} | {_f(c['timesteps_per_second'], 0)} |")
+    lines += ["", "Per seed (mean over bins):", ""]
+    for c in cs:
+        lines.append(f"- {c['name']}: " + ", ".join(
+            f"seed {s} {_f(v)}" for s, v in zip(c["seeds"], c["per_seed"], strict=True)))
+    if report["improvement"]:
+        lines += ["", "Probability of improvement P(X > Y) [95 % CI]:", "",
+                  "| X | Y | P(X > Y) |", "|---|---|---|"]
+        for p in report["improvement"]:
+            lines.append(f"| {p['x']} | {p['y']} | {_f(p['probability'])} "
+                         f"[{_f(p['ci'][0])}, {_f(p['ci'][1])}] |")
+    if report.get("missing"):
+        lines += ["", "Trials without results (failed or unfinished): "
+                  + ", ".join(report["missing"])]
+    return "\n".join(lines) + "\n"
+
+
+def write_report(directory: str | Path, reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """Rebuild ``report.json``, ``report.md`` and ``performance_profile.png`` of a sweep
+    folder from its trials' ``results.json``; returns the report (with its ``markdown``)."""
+    directory = Path(directory)
+    trials, missing = load_trials(directory)
+    report = aggregate(trials, reps=reps, seed=seed)
+    report["missing"] = missing
+    scores = {k: score_matrix(v) for k, v in group_trials(trials).items()}
+    plot_performance_profiles(scores, directory / "performance_profile.png",
+                              reps=min(int(reps), 2000), seed=seed)
+    text = markdown(report)
+    atomic_write_json(directory / "report.json", report)
+    atomic_write_text(directory / "report.md", text)
+    return {**report, "markdown": text}
