@@ -47,8 +47,9 @@ _MAX_ALL_PAIRS = 6
 
 
 def load_trials(directory: str | Path) -> tuple[list[dict], list[str]]:
-    """The ``results.json`` of every trial under ``directory``, and the trial folders
-    (holding ``attempts.jsonl``) that have none (failed or unfinished), relative names.
+    """The ``results.json`` of every trial under ``directory`` (its run folder's, or else
+    the copy in its final Tune checkpoint), and the trial folders (holding
+    ``attempts.jsonl``) that have none (failed or unfinished), relative names.
 
     Raises
     ------
@@ -58,7 +59,8 @@ def load_trials(directory: str | Path) -> tuple[list[dict], list[str]]:
     from .sweep import RESULTS_FORMAT
 
     directory = Path(directory)
-    trials, done = [], set()
+    found: dict[str, tuple[tuple, dict]] = {}
+    done = set()
     for path in sorted(directory.rglob("results.json")):
         try:
             r = json.loads(path.read_text())
@@ -68,8 +70,13 @@ def load_trials(directory: str | Path) -> tuple[list[dict], list[str]]:
                 or not {"seed", "point", "final"} <= set(r):
             raise ValueError(f"{path} is not a format-{RESULTS_FORMAT} trial results file")
         r["path"] = str(path.relative_to(directory))
-        trials.append(r)
+        # the run folder's copy first, else the newest of Tune's checkpoints that hold it
+        rank = (path.parent.name == "run", path.parent.name)
+        key = str(r.get("trial_id") or path.parent.parent)
+        if key not in found or rank > found[key][0]:
+            found[key] = (rank, r)
         done.add(path.parent.parent)
+    trials = [r for _, r in found.values()]
     missing = sorted(str(p.parent.relative_to(directory))
                      for p in directory.rglob("attempts.jsonl") if p.parent not in done)
     return trials, missing

@@ -46,6 +46,7 @@ import logging
 import math
 import os
 import shutil
+import tempfile
 import threading
 import time
 from dataclasses import asdict, dataclass, field
@@ -572,7 +573,11 @@ class _Reporter:
             m[k] = float(self.last_eval.get(k, 0.0))
         return m
 
-    def poll(self, extra: dict | None = None, force: bool = False) -> None:
+    def poll(self, extra: dict | None = None, force: bool = False,
+             files: list[Path] | None = None) -> None:
+        """Report what is new (with ``force``, report in any case); ``files`` join the
+        checkpoint (the final one carries the run's results, so that they reach the storage
+        of a cluster whatever syncs the trial folders)."""
         from ray import tune
 
         from .train_lib import find_checkpoint
@@ -588,9 +593,10 @@ class _Reporter:
         except (OSError, ValueError, KeyError, TypeError):
             pass
         manifest = None
-        if steps > self.last_ckpt:
+        if steps > self.last_ckpt or files:
             manifest, _ = find_checkpoint(self.run_dir)
-            if manifest is not None and int(manifest["timesteps"]) <= self.last_ckpt:
+            if manifest is not None and int(manifest["timesteps"]) <= self.last_ckpt \
+                    and not files:
                 manifest = None
         if manifest is None and not new_eval and not force:
             return
@@ -601,9 +607,10 @@ class _Reporter:
             tune.report(metrics)
             return
         t = int(manifest["timesteps"])
-        stage = self.trial_dir / f".report_{t:010d}"
-        shutil.rmtree(stage, ignore_errors=True)
-        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / "config.yml"], stage)
+        # staged outside the trial dir, which Tune syncs to the storage in the background
+        stage = Path(tempfile.mkdtemp(prefix=f"sweep_ckpt_{t:010d}_"))
+        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / "config.yml"]
+                      + list(files or []), stage)
         try:
             tune.report({**metrics, "timesteps": max(timesteps, t), "checkpoint_timesteps": t},
                         checkpoint=tune.Checkpoint.from_directory(str(stage)))
@@ -751,7 +758,10 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     if out["closed_loop"] is not None:
         extra["closed_loop_windy_passed"] = out["closed_loop"]["windy_passed"]
         extra["closed_loop_windy_all_pass"] = float(out["closed_loop"]["windy_all_pass"])
-    reporter.poll(extra=extra, force=True)
+    reporter.poll(extra=extra, force=True, files=[
+        run_dir / n for n in ("results.json", "metrics.json", "model.zip", "vecnormalize.pkl",
+                              f"eval_{spec.evaluation['suite']}.json", "closed_loop.json")
+        if (run_dir / n).is_file()])
 
 
 def _scheduler_and_search(spec: SweepSpec):
@@ -760,7 +770,9 @@ def _scheduler_and_search(spec: SweepSpec):
         from ray.tune.schedulers import ASHAScheduler
 
         total = spec.timesteps or int(spec.base["n_timesteps"])
-        scheduler = ASHAScheduler(time_attr="timesteps", max_t=total,
+        # max_t one past the total: ASHA stops a trial that reaches max_t, and a trial that
+        # trained to the end must still be evaluated and checked
+        scheduler = ASHAScheduler(time_attr="timesteps", max_t=total + 1,
                                   grace_period=spec.scheduler["grace_period"],
                                   reduction_factor=spec.scheduler["reduction_factor"])
     if spec.search == "optuna":

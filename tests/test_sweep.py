@@ -1,0 +1,403 @@
+"""Sweeps on Ray Tune and the report across seeds (agents/sweep.py, agents/aggregate.py).
+
+The aggregates are checked against numbers derived by hand; the sweeps run tiny trainings
+(4 airships, 256 timesteps per rollout, a few thousand timesteps) on a local Ray, with a
+worker killed mid-run, and on a two-node Ray cluster started here that loses a node.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("ray")
+pytest.importorskip("rliable")
+
+from agents import aggregate as agg  # noqa: E402
+from agents.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams  # noqa: E402
+
+#: A tiny sweep: 4 airships, rollouts of 256 timesteps, checkpoints every 2 rollouts.
+TINY = {
+    "set": {"n_envs": 4, "n_steps": 64, "batch_size": 128, "n_epochs": 1},
+    "space": {"smoothness_coef": {"grid": [1.0]}},
+    "seeds": [1],
+    "timesteps": 2048,
+    "checkpoint_every": 512,
+    "eval_every": 1024,
+    "evaluation": {"suite": "smoke"},
+    "closed_loop": {"wind_max": 1.0, "step": 1.0, "settle": 20.0, "directions": ["headwind"]},
+    "max_failures": 2,
+    "name": "tiny",
+}
+
+
+def tiny(**changes) -> dict:
+    out = copy.deepcopy(TINY)
+    out.update(changes)
+    return out
+
+
+# ----------------------------------------------------------------------------- aggregates
+def test_iqm_of_known_sets():
+    # 8 runs of one task: the middle 50 % are 3, 4, 5, 6
+    assert agg.iqm(np.arange(1.0, 9.0)[:, None]) == pytest.approx(4.5, abs=1e-12)
+    # 4 seeds x 5 bins holding 0..19: trim 5 of 20 at each end, the mean of 5..14
+    assert agg.iqm(np.arange(20.0).reshape(4, 5)) == pytest.approx(9.5, abs=1e-12)
+    # an outlier moves the mean, not the IQM: 0, 1, 1, 1, 1, 1, 1, 100 -> middle four ones
+    assert agg.iqm(np.array([[0.0], [1], [1], [1], [1], [1], [1], [100]])) == 1.0
+
+
+def test_probability_of_improvement_by_hand():
+    x = np.array([[0.9, 0.8], [0.95, 0.85]])
+    y = x - 0.5
+    assert agg.probability_of_improvement(x, y) == 1.0  # every run of x beats every run of y
+    assert agg.probability_of_improvement(y, x) == 0.0
+    assert agg.probability_of_improvement(x, x.copy()) == 0.5  # identical sets
+    # one task: 3 > 2, 3 < 4, 5 > 2, 5 > 4 -> 3 of 4
+    assert agg.probability_of_improvement(np.array([[3.0], [5.0]]),
+                                          np.array([[2.0], [4.0]])) == 0.75
+    # a tie counts a half: (1/2 + 1) / 2
+    assert agg.probability_of_improvement(np.array([[2.0]]),
+                                          np.array([[2.0], [1.0]])) == 0.75
+    with pytest.raises(ValueError, match="same tasks"):
+        agg.probability_of_improvement(np.ones((2, 2)), np.ones((2, 3)))
+
+
+def test_stratified_intervals():
+    # every seed scores the same in each bin: a stratified bootstrap (runs resampled within
+    # each bin) reproduces the matrix, so both intervals collapse onto the point
+    flat = np.tile([0.2, 0.4, 0.6, 0.8, 1.0], (5, 1))
+    # spread seeds: the interval holds the point and lies within the data's range
+    rng = np.random.default_rng(0)
+    spread = rng.uniform(0.5, 1.0, (6, 5))
+    est = agg.interval_estimates({"flat": flat, "spread": spread}, reps=500)
+    for key in ("iqm", "mean"):
+        p, lo, hi = est["flat"][key]
+        assert p == pytest.approx(0.6) and lo == pytest.approx(0.6) and hi == pytest.approx(0.6)
+    p, lo, hi = est["spread"]["mean"]
+    assert p == pytest.approx(spread.mean())
+    assert 0.5 <= lo < p < hi <= 1.0
+    p, lo, hi = est["spread"]["iqm"]
+    assert p == pytest.approx(agg.iqm(spread)) and lo < p < hi
+    poi = agg.improvement_estimates({"a": spread + 2.0, "b": spread}, [("a", "b")], reps=200)
+    assert poi == [{"x": "a", "y": "b", "probability": 1.0, "ci": [1.0, 1.0]}]
+
+
+def _fake_trial(root: Path, name: str, seed: int, point: dict, bins: list[float],
+                windy_pass: bool) -> None:
+    run = root / "tune" / name / "run"
+    run.mkdir(parents=True)
+    (root / "tune" / name / "attempts.jsonl").write_text('{"pid": 1}\n')
+    results = {"format": RESULTS_FORMAT, "seed": seed, "point": point, "timesteps": 1000,
+               "wall_seconds": 10.0, "timesteps_per_second": 100.0, "attempts": 1,
+               "final": {"suite": "small", "summary": {"twr5_after30": float(np.mean(bins))},
+                         "by_wind_bin": [{"bin": b, "twr5_after30": v}
+                                         for b, v in enumerate(bins)]},
+               "closed_loop": {"windy_points": 15, "windy_passed": 15 if windy_pass else 14,
+                               "windy_all_pass": windy_pass}}
+    (run / "results.json").write_text(json.dumps(results))
+
+
+def test_report_from_files_alone(tmp_path):
+    # configuration A: seeds 1-3, B: seeds 1-3 a constant 0.1 lower in every bin
+    a = [[0.9, 1.0, 0.95, 0.8, 0.7], [0.85, 0.99, 0.9, 0.9, 0.6], [1.0, 1.0, 0.8, 0.75, 0.65]]
+    for i, bins in enumerate(a):
+        _fake_trial(tmp_path, f"a{i}", i + 1, {"smoothness_coef": 1.0}, bins, i != 2)
+        _fake_trial(tmp_path, f"b{i}", i + 1, {"smoothness_coef": 0.0},
+                    [v - 0.1 for v in bins], False)
+    (tmp_path / "tune" / "c0").mkdir()  # a trial that never finished
+    (tmp_path / "tune" / "c0" / "attempts.jsonl").write_text('{"pid": 2}\n')
+    report = agg.write_report(tmp_path, reps=300)
+    on_disk = json.loads((tmp_path / "report.json").read_text())
+    assert on_disk["configurations"] == report["configurations"]
+    assert (tmp_path / "performance_profile.png").stat().st_size > 10_000
+    assert (tmp_path / "report.md").read_text() == report["markdown"]
+    by = {c["name"]: c for c in report["configurations"]}
+    ca, cb = by["smoothness_coef=1"], by["smoothness_coef=0"]
+    m = np.array(a)
+    assert ca["mean"][0] == pytest.approx(m.mean())
+    # IQM of 15 entries: trim int(0.25 * 15) = 3 at each end, the mean of the middle 9
+    assert ca["iqm"][0] == pytest.approx(np.sort(m.ravel())[3:12].mean())
+    assert cb["iqm"][0] == pytest.approx(ca["iqm"][0] - 0.1)
+    assert ca["per_seed"] == pytest.approx(m.mean(axis=1).tolist())
+    assert ca["per_bin"] == pytest.approx(m.mean(axis=0).tolist())
+    assert ca["seeds"] == [1, 2, 3] and ca["runs"] == 3
+    assert (ca["closed_loop_passed"], ca["closed_loop_pass_fraction"]) == (2, pytest.approx(2 / 3))
+    assert cb["closed_loop_pass_fraction"] == 0.0
+    (poi,) = report["improvement"]  # configurations in name order: 0 before 1
+    assert (poi["x"], poi["y"]) == ("smoothness_coef=0", "smoothness_coef=1")
+    # per bin, B's run beats A's run only where B's value exceeds A's: computed by hand
+    want = np.mean([np.mean([[(y > x) + 0.5 * (y == x) for x in m[:, j]]
+                             for y in m[:, j] - 0.1]) for j in range(5)])
+    assert poi["probability"] == pytest.approx(want)
+    assert report["missing"] == ["tune/c0"]
+    assert "| smoothness_coef=1 | 3 |" in report["markdown"] and "2/3 (0.67)" in report["markdown"]
+
+
+# ----------------------------------------------------------------------------- validation
+@pytest.mark.parametrize("changes, match", [
+    ({"epochs": 3}, "unknown key 'epochs'"),
+    ({"space": {}}, "space is {}"),
+    ({"space": {"smoothness_coef": {"grid": []}}}, "space.smoothness_coef.grid"),
+    ({"space": {"smoothness_coef": {"between": [0, 1]}}}, "space.smoothness_coef"),
+    ({"space": {"learning_rate": {"loguniform": [0.0, 1e-3]}}}, "loguniform"),
+    ({"space": {"n_layers": {"grid": [2]}}}, "space key 'n_layers' is not a hyperparameter"),
+    ({"space": {"env_kwargs.windmax": {"grid": [2]}}}, "'windmax' is not an entry of env_kwargs"),
+    ({"space": {"env_kwargs.wind_max": {"grid": [5.0, 40.0]}}}, "env_kwargs.wind_max=40.0"),
+    ({"space": {"n_envs": {"grid": [4, 3]}}}, "n_envs=3: batch_size must divide"),
+    ({"set": {"gama": 0.9}}, "base: unknown hyperparameters \\['gama'\\]"),
+    ({"resources": {"cpu": -1}}, "resources.cpu is -1"),
+    ({"resources": {"cpu": 0}}, "resources.cpu is 0"),
+    ({"resources": {"cpu": 1, "gpu": -1}}, "resources.gpu is -1"),
+    ({"resources": {"cpus": 1}}, "unknown key resources.cpus"),
+    ({"seeds": []}, "seeds is \\[\\]"),
+    ({"seeds": [1, 1]}, "distinct seeds"),
+    ({"timesteps": -5}, "timesteps is -5"),
+    ({"metric": "score"}, "metric is 'score'"),
+    ({"scheduler": {"name": "hyperband"}}, "scheduler.name is 'hyperband'"),
+    ({"search": "optuna"}, "space.smoothness_coef.*with search optuna"),
+    ({"closed_loop": {"wind_max": 1.0, "step": 2.0}}, "closed_loop.step is 2.0"),
+    ({"evaluation": {"suite": "huge"}}, "evaluation.suite is 'huge'"),
+])
+def test_bad_sweep_files_refused_before_any_trial(tmp_path, changes, match):
+    import ray
+
+    with pytest.raises(ValueError, match=match):
+        run_sweep(tiny(**changes), tmp_path / "out")
+    assert not (tmp_path / "out").exists()  # nothing written, no Ray started
+    assert not ray.is_initialized()
+
+
+def test_sweep_file_reads_as_the_block(tmp_path):
+    path = tmp_path / "s.yml"
+    path.write_text("space:\n  env_kwargs.wind_max: {choice: [3.0, 4.0]}\n"
+                    "  learning_rate: {loguniform: [1.0e-4, 1.0e-3]}\nseeds: [3]\n"
+                    "search: optuna\nnum_samples: 4\nmetric: final_rms_horizontal\n")
+    spec = load_sweep(path)
+    assert spec.name == "s" and spec.mode == "min" and spec.resources == {"cpu": 1.0}
+    from agents.train_lib import load_hyperparams
+
+    hp = trial_hyperparams(spec, {"env_kwargs.wind_max": 3.0, "learning_rate": 2e-4})
+    want = load_hyperparams(overrides={"learning_rate": 2e-4, "env_kwargs": {"wind_max": 3.0}})
+    assert hp == want and hp["env_kwargs"] == {"wind_max": 3.0}
+    assert load_sweep(tiny()).timesteps == 2048
+
+
+# ----------------------------------------------------------------------------- Ray
+@pytest.fixture(scope="class")
+def local_ray():
+    """One local Ray of 2 CPUs for the tests of a class."""
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield ray
+    ray.shutdown()
+
+
+def _trial_dirs(out: Path) -> list[Path]:
+    return sorted(p.parent for p in (out / "tune").glob("*/attempts.jsonl"))
+
+
+def _attempts(trial: Path) -> list[dict]:
+    return [json.loads(x) for x in (trial / "attempts.jsonl").read_text().splitlines()]
+
+
+def _check_run_folder(trial: Path, timesteps: int, attempts: int) -> dict:
+    run = trial / "run"
+    for name in ("config.yml", "model.zip", "vecnormalize.pkl", "metrics.json",
+                 "evaluations.jsonl", "checkpoints/latest.json", "eval_smoke.json",
+                 "closed_loop.json"):
+        assert (run / name).is_file(), name
+    r = json.loads((run / "results.json").read_text())
+    metrics = json.loads((run / "metrics.json").read_text())
+    assert r["timesteps"] == r["total_timesteps"] == metrics["timesteps"] == timesteps
+    assert r["attempts"] == attempts == len(_attempts(trial))
+    # the final suite's bins hold equal episodes: their mean is the suite's
+    final = json.loads((run / "eval_smoke.json").read_text())
+    assert r["final"]["summary"] == final["summary"] and final["summary"]["episodes"] == 10
+    assert np.mean([b["twr5_after30"] for b in r["final"]["by_wind_bin"]]) == pytest.approx(
+        final["summary"]["twr5_after30"])
+    assert r["closed_loop"]["windy_points"] == 1
+    assert set(r["closed_loop"]["statuses"]) == {"calm 0", "headwind 1"}
+    # the trial's own evaluations during training: at 1024 and 2048 timesteps
+    assert [e["timesteps"] for e in r["evaluations"]][:2] == [1024, 2048]
+    return r
+
+
+@pytest.mark.usefixtures("local_ray")
+class TestLocalRay:
+    def test_tiny_sweep_reports(self, tmp_path):
+        _tiny_sweep_reports(tmp_path)
+
+    def test_killed_worker_is_retried_from_its_checkpoint(self, tmp_path):
+        _killed_worker_is_retried(tmp_path)
+
+
+def _tiny_sweep_reports(tmp_path):
+    from ray.tune import ExperimentAnalysis
+
+    out = tmp_path / "sweep"
+    run_sweep(tiny(space={"smoothness_coef": {"grid": [1.0, 0.0]}}), out, verbose=0)
+    trials = _trial_dirs(out)
+    assert len(trials) == 2
+    coefs = set()
+    for trial in trials:
+        r = _check_run_folder(trial, 2048, attempts=1)
+        import yaml
+
+        cfg = yaml.safe_load((trial / "run" / "config.yml").read_text())
+        assert cfg["hyperparams"]["smoothness_coef"] == r["point"]["smoothness_coef"]
+        assert cfg["seed"] == 1 and cfg["hyperparams"]["n_envs"] == 4
+        coefs.add(r["point"]["smoothness_coef"])
+    assert coefs == {0.0, 1.0}
+    # Tune saw each checkpoint set and evaluation as it came, then the final scores
+    ea = ExperimentAnalysis(str(out / "tune"))
+    for trial in ea.trials:
+        df = ea.trial_dataframes[trial.trial_id]
+        ts = df["timesteps"].tolist()
+        assert ts == sorted(ts) and ts[-1] == 2048
+        ck = [int(x) for x in df["checkpoint_timesteps"].dropna()]
+        assert ck[0] == 512 and ck[-1] == 2048 and all(c % 512 == 0 for c in ck)
+        r = json.loads((Path(trial.path) / "run" / "results.json").read_text())
+        assert df["final_twr5_after30"].dropna().iloc[-1] == r["final"]["summary"][
+            "twr5_after30"]
+        assert trial.checkpoint is not None  # the final set and results, copied by Tune
+        names = {p.name for p in Path(trial.checkpoint.path).iterdir()}
+        assert names == {"config.yml", "ckpt_0000002048.zip", "vecnormalize_0000002048.pkl",
+                         "state_0000002048.pkl", "manifest_0000002048.json", "results.json",
+                         "metrics.json", "model.zip", "vecnormalize.pkl", "eval_smoke.json",
+                         "closed_loop.json"}
+    # a retry on a node without the run folder starts from Tune's copy: the same set
+    from agents.sweep import _restore_from_tune
+    from agents.train_lib import find_checkpoint
+
+    elsewhere = tmp_path / "elsewhere"
+    assert _restore_from_tune(elsewhere, trial.checkpoint) == 2048
+    restored, skipped = find_checkpoint(elsewhere)
+    original, _ = find_checkpoint(Path(trial.path) / "run")
+    assert skipped == [] and restored == original
+    assert (elsewhere / "config.yml").read_text() == (
+        Path(trial.path) / "run" / "config.yml").read_text()
+    assert _restore_from_tune(elsewhere, trial.checkpoint) is None  # already there
+    report = agg.write_report(out, reps=200)
+    assert [c["name"] for c in report["configurations"]] == ["smoothness_coef=0",
+                                                              "smoothness_coef=1"]
+    assert len(report["improvement"]) == 1 and report["missing"] == []
+    assert (out / "report.md").is_file() and (out / "performance_profile.png").is_file()
+
+
+def _kill_after_first_checkpoint(out: Path, killed: list, stop: threading.Event) -> None:
+    """SIGKILL the worker of the first trial once its run folder holds a checkpoint set."""
+    while not stop.is_set():
+        for trial in _trial_dirs(out):
+            if list((trial / "run" / "checkpoints").glob("manifest_*.json")):
+                pid = _attempts(trial)[0]["pid"]
+                os.kill(pid, signal.SIGKILL)
+                killed.append((trial, pid))
+                return
+        time.sleep(0.02)
+
+
+def _killed_worker_is_retried(tmp_path):
+    from agents.train_lib import train
+
+    out = tmp_path / "sweep"
+    spec = tiny(timesteps=3072, eval_every=None, checkpoint_every=512, closed_loop=False)
+    killed, stop = [], threading.Event()
+    watcher = threading.Thread(target=_kill_after_first_checkpoint, args=(out, killed, stop))
+    watcher.start()
+    try:
+        run_sweep(spec, out, verbose=0)
+    finally:
+        stop.set()
+        watcher.join()
+    assert len(killed) == 1
+    trial, pid = killed[0]
+    r = json.loads((trial / "run" / "results.json").read_text())
+    assert r["timesteps"] == 3072 and r["attempts"] == 2
+    first, second = _attempts(trial)
+    assert first["pid"] == pid and second["pid"] != pid
+    segments = r["segments"]  # the second attempt continued from a checkpoint, not from 0
+    assert len(segments) == 2 and segments[0]["from"] == 0
+    assert 0 < segments[1]["from"] == segments[0]["to"] < 3072 and segments[1]["to"] == 3072
+    assert segments[1]["from"] % 512 == 0
+    # and ends where the uninterrupted training of the same block and seed ends
+    ref = train(tmp_path / "ref", trial_hyperparams(load_sweep(spec), r["point"]), seed=1,
+                total_timesteps=3072, checkpoint_every=10**9, eval_every=None,
+                progress_bar=False, env_id=load_sweep(spec).env_id)
+    assert r["n_updates"] == ref.n_updates
+    from stable_baselines3 import PPO
+
+    a = PPO.load(trial / "run" / "model.zip", device="cpu").policy.state_dict()
+    b = PPO.load(tmp_path / "ref" / "model.zip", device="cpu").policy.state_dict()
+    for k in a:
+        assert np.array_equal(a[k].numpy(), b[k].numpy()), k
+
+
+def test_two_node_cluster_loses_a_node(tmp_path):
+    import ray
+    from ray.cluster_utils import Cluster
+
+    fast = {"health_check_initial_delay_ms": 0, "health_check_period_ms": 500,
+            "health_check_failure_threshold": 2}
+    cluster = Cluster(initialize_head=True, head_node_args={
+        "num_cpus": 1, "include_dashboard": False, "_system_config": fast})
+    worker = cluster.add_node(num_cpus=1)
+    cluster.wait_for_nodes()
+    ray.init(address=cluster.address, log_to_driver=False)
+    out = tmp_path / "sweep"
+    removed, stop = [], threading.Event()
+
+    def remove_worker_node() -> None:
+        # once both trials train, one on each node, the second node goes
+        while not stop.is_set():
+            # the trials write on their node's copy of the trial folders (here the session's
+            # artifacts, synced to the storage folder from time to time)
+            trials = sorted({p.parent for p in Path(session).glob(
+                "artifacts/*/tune/driver_artifacts/*/attempts.jsonl")} | set(_trial_dirs(out)))
+            trials = list({t.name: t for t in trials}.values())
+            nodes = {_attempts(t)[0]["node_id"] for t in trials}
+            ready = all(list((t / "run" / "checkpoints").glob("manifest_*.json"))
+                        for t in trials)
+            if len(trials) == 2 and len(nodes) == 2 and ready:
+                cluster.remove_node(worker, allow_graceful=False)
+                removed.append(worker.node_id)
+                return
+            time.sleep(0.05)
+
+    head_id = cluster.head_node.node_id
+    session = cluster.head_node.get_session_dir_path()
+    watcher = threading.Thread(target=remove_worker_node)
+    watcher.start()
+    try:
+        run_sweep(tiny(seeds=[1, 2], timesteps=3072, checkpoint_every=512, eval_every=None,
+                       closed_loop=False), out, verbose=0)
+    finally:
+        stop.set()
+        watcher.join()
+        ray.shutdown()
+        cluster.shutdown()
+    assert removed == [worker.node_id]
+    report = agg.write_report(out, reps=200)  # from the storage folder alone
+    (config,) = report["configurations"]
+    assert config["seeds"] == [1, 2] and config["timesteps"] == 3072
+    trials = _trial_dirs(out)
+    firsts = {_attempts(t)[0]["node_id"] for t in trials}
+    assert firsts == {worker.node_id, head_id}  # one trial on each node
+    for t in trials:
+        att = _attempts(t)
+        r = json.loads((t / "run" / "results.json").read_text())
+        assert r["timesteps"] == 3072
+        if att[0]["node_id"] == worker.node_id:  # retried on the node that is left
+            assert len(att) == 2 and att[1]["node_id"] == head_id
+            assert r["segments"][1]["from"] > 0
+        else:
+            assert len(att) == 1
