@@ -673,6 +673,24 @@ def windy_summary(report: dict[str, Any]) -> dict[str, Any]:
                          for c in report["cases"]}}
 
 
+def _normal_priority() -> int | None:
+    """The process's niceness back to 0 where a cluster started its workers nicer (Ray's
+    default is 15) and the process may lower it (else it stays, with a warning); the
+    niceness the trial runs at (None where the platform has none)."""
+    try:
+        nice = os.getpriority(os.PRIO_PROCESS, 0)
+    except (AttributeError, OSError):
+        return None
+    if nice > 0:
+        try:
+            os.setpriority(os.PRIO_PROCESS, 0, 0)
+            nice = 0
+        except OSError:
+            log.warning("the trial runs at niceness %s: start the Ray nodes with "
+                        "RAY_worker_niceness=0 for full speed beside other work", nice)
+    return nice
+
+
 def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     """Tune's function trainable: one training of the sweep (module docstring).
 
@@ -693,6 +711,7 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     if isinstance(spec, dict):
         spec = SweepSpec(**spec)  # checked by the driver
     torch.set_num_threads(1)
+    nice = _normal_priority()
     trial_dir = Path(tune.get_context().get_trial_dir())
     trial_dir.mkdir(parents=True, exist_ok=True)
     run_dir = trial_dir / "run"
@@ -702,7 +721,7 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     ctx = ray.get_runtime_context()
     append_jsonl(trial_dir / "attempts.jsonl", {
         "pid": os.getpid(), "node_id": ctx.get_node_id(),
-        "node_ip": ray.util.get_node_ip_address(), "time": time.time(),
+        "node_ip": ray.util.get_node_ip_address(), "time": time.time(), "niceness": nice,
         "restored_from_tune": restored})
     hp = trial_hyperparams(spec, point)
     done: dict[str, Any] = {}
@@ -864,7 +883,10 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
         if address:
             ray.init(address=address, include_dashboard=False)
         else:
-            ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False)
+            # Ray starts its workers at nice 15 (to keep its own daemons responsive): beside
+            # other work, a trial then trained at 0.72x scripts/train.py's rate
+            ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
+                     _system_config={"worker_niceness": 0})
         started = True
     try:
         _check_fits(spec)

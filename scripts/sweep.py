@@ -71,7 +71,12 @@ def main(argv=None) -> int:
     except ValueError as e:
         ap.error(str(e))
     errors = [r for r in grid if r.error is not None]
-    report = write_report(out, reps=args.reps)
+    try:
+        report = write_report(out, reps=args.reps)
+    except ValueError as e:
+        print(f"{ap.prog}: no report: {e} ({len(errors)} of {len(grid)} trials failed)",
+              file=sys.stderr)
+        return 1
     print(report["markdown"])
     print(f"written: {out}/report.json, report.md, performance_profile.png "
           f"({len(grid)} trials, {len(errors)} failed)")
