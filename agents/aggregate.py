@@ -78,7 +78,8 @@ def load_trials(directory: str | Path) -> tuple[list[dict], list[str]]:
         done.add(path.parent.parent)
     trials = [r for _, r in found.values()]
     missing = sorted(str(p.parent.relative_to(directory))
-                     for p in directory.rglob("attempts.jsonl") if p.parent not in done)
+                     for p in directory.rglob("attempts.jsonl")
+                     if p.parent not in done and not p.parent.name.startswith("checkpoint_"))
     return trials, missing
 
 

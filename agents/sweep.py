@@ -542,6 +542,21 @@ def _restore_from_tune(run_dir: Path, checkpoint) -> int | None:
     return int(steps)
 
 
+def _restore_attempts(path: Path, checkpoint) -> None:
+    """The attempts of Tune's checkpoint where the trial folder holds fewer (a new node, or
+    a driver restored into a new session, starts from an empty trial folder)."""
+    if checkpoint is None:
+        return
+    with checkpoint.as_directory() as d:
+        src = Path(d) / "attempts.jsonl"
+        if not src.is_file():
+            return
+        saved = src.read_text()
+    have = path.read_text() if path.is_file() else ""
+    if len(saved.splitlines()) > len(have.splitlines()):
+        atomic_write_text(path, saved)
+
+
 class _Reporter:
     """Reports a run folder's new complete checkpoint sets and evaluations to Tune."""
 
@@ -609,7 +624,8 @@ class _Reporter:
         t = int(manifest["timesteps"])
         # staged outside the trial dir, which Tune syncs to the storage in the background
         stage = Path(tempfile.mkdtemp(prefix=f"sweep_ckpt_{t:010d}_"))
-        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / "config.yml"]
+        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / "config.yml",
+                                                             self.trial_dir / "attempts.jsonl"]
                       + list(files or []), stage)
         try:
             tune.report({**metrics, "timesteps": max(timesteps, t), "checkpoint_timesteps": t},
@@ -717,7 +733,9 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     run_dir = trial_dir / "run"
     seed = int(config["seed"])
     point = _point(config, spec)
-    restored = _restore_from_tune(run_dir, tune.get_checkpoint())
+    checkpoint = tune.get_checkpoint()
+    restored = _restore_from_tune(run_dir, checkpoint)
+    _restore_attempts(trial_dir / "attempts.jsonl", checkpoint)
     ctx = ray.get_runtime_context()
     append_jsonl(trial_dir / "attempts.jsonl", {
         "pid": os.getpid(), "node_id": ctx.get_node_id(),

@@ -274,7 +274,7 @@ def _tiny_sweep_reports(tmp_path):
         assert names == {"config.yml", "ckpt_0000002048.zip", "vecnormalize_0000002048.pkl",
                          "state_0000002048.pkl", "manifest_0000002048.json", "results.json",
                          "metrics.json", "model.zip", "vecnormalize.pkl", "eval_smoke.json",
-                         "closed_loop.json"}
+                         "closed_loop.json", "attempts.jsonl"}
     # a retry on a node without the run folder starts from Tune's copy: the same set
     from agents.sweep import _restore_from_tune
     from agents.train_lib import find_checkpoint
