@@ -191,6 +191,17 @@ def test_sweep_file_reads_as_the_block(tmp_path):
     assert load_sweep(tiny()).timesteps == 2048
 
 
+def test_shipped_sweep_files():
+    root = Path(__file__).resolve().parents[1] / "agents" / "sweeps"
+    smooth = load_sweep(root / "smoothness.yml")
+    assert smooth.space == {"smoothness_coef": {"grid": [1.0, 0.0]}}
+    assert smooth.seeds == [1, 2, 3, 4, 5] and smooth.timesteps is None
+    assert smooth.base["n_timesteps"] == 2e7 and smooth.evaluation["suite"] == "small"
+    fast = load_sweep(root / "fast.yml")
+    assert (fast.search, fast.metric, fast.mode, fast.timesteps) == (
+        "optuna", "final_twr5_after30", "max", 7_000_000)
+
+
 # ----------------------------------------------------------------------------- Ray
 @pytest.fixture(scope="class")
 def local_ray():
