@@ -899,7 +899,7 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
     started = False
     if not ray.is_initialized():
         if address:
-            ray.init(address=address, include_dashboard=False)
+            ray.init(address=address)
         else:
             # Ray starts its workers at nice 15 (to keep its own daemons responsive): beside
             # other work, a trial then trained at 0.72x scripts/train.py's rate

@@ -191,6 +191,35 @@ def test_sweep_file_reads_as_the_block(tmp_path):
     assert load_sweep(tiny()).timesteps == 2048
 
 
+def _sweep_script():
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "sweep.py"
+    spec = importlib.util.spec_from_file_location("sweep_script", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys):
+    import yaml
+
+    script = _sweep_script()
+    bad = tmp_path / "bad.yml"
+    bad.write_text(yaml.safe_dump(tiny(resources={"cpu": -2})))
+    with pytest.raises(SystemExit) as e:
+        script.main(["run", str(bad), "--out", str(tmp_path / "out")])
+    assert e.value.code == 2 and "resources.cpu is -2" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    for i, v in enumerate([0.5, 0.7]):
+        _fake_trial(tmp_path / "rep", f"t{i}", i + 1, {"gamma": 0.99}, [v] * 5, True)
+    assert script.main(["report", str(tmp_path / "rep"), "--reps", "200"]) == 0
+    report = json.loads((tmp_path / "rep" / "report.json").read_text())
+    (c,) = report["configurations"]
+    assert c["mean"][0] == pytest.approx(0.6) and c["closed_loop_pass_fraction"] == 1.0
+    assert "| gamma=0.99 | 2 | 0.600 [0.500, 0.700]" in capsys.readouterr().out
+
+
 def test_shipped_sweep_files():
     root = Path(__file__).resolve().parents[1] / "agents" / "sweeps"
     smooth = load_sweep(root / "smoothness.yml")
@@ -363,7 +392,6 @@ def test_two_node_cluster_loses_a_node(tmp_path):
         "num_cpus": 1, "include_dashboard": False, "_system_config": fast})
     worker = cluster.add_node(num_cpus=1)
     cluster.wait_for_nodes()
-    ray.init(address=cluster.address, log_to_driver=False)
     out = tmp_path / "sweep"
     removed, stop = [], threading.Event()
 
@@ -390,11 +418,11 @@ def test_two_node_cluster_loses_a_node(tmp_path):
     watcher.start()
     try:
         run_sweep(tiny(seeds=[1, 2], timesteps=3072, checkpoint_every=512, eval_every=None,
-                       closed_loop=False), out, verbose=0)
+                       closed_loop=False), out, address=cluster.address, verbose=0)
+        assert not ray.is_initialized()  # run_sweep joined the cluster and left it
     finally:
         stop.set()
         watcher.join()
-        ray.shutdown()
         cluster.shutdown()
     assert removed == [worker.node_id]
     report = agg.write_report(out, reps=200)  # from the storage folder alone
