@@ -246,6 +246,22 @@ def _trial_dirs(out: Path) -> list[Path]:
     return sorted(p.parent for p in (out / "tune").glob("*/attempts.jsonl"))
 
 
+def _session() -> tuple[Path, set]:
+    """The running Ray's session folder and the experiments' artifact folders in it now."""
+    import ray
+
+    session = Path(ray._private.worker._global_node.get_session_dir_path())
+    return session, set(session.glob("artifacts/*"))
+
+
+def _live_trial_dirs(out: Path, session: tuple[Path, set]) -> list[Path]:
+    """The trial folders of the experiment started after ``session`` was taken as the trials
+    write them: Ray's copies in its session (synced to ``out`` only from time to time)."""
+    root, before = session
+    return sorted(p.parent for p in root.glob("artifacts/*/tune/driver_artifacts/*/attempts.jsonl")
+                  if p.parents[3] not in before)
+
+
 def _attempts(trial: Path) -> list[dict]:
     return [json.loads(x) for x in (trial / "attempts.jsonl").read_text().splitlines()]
 
@@ -334,14 +350,15 @@ def _tiny_sweep_reports(tmp_path):
     assert (out / "report.md").is_file() and (out / "performance_profile.png").is_file()
 
 
-def _kill_after_first_checkpoint(out: Path, killed: list, stop: threading.Event) -> None:
+def _kill_after_first_checkpoint(out: Path, session, killed: list,
+                                 stop: threading.Event) -> None:
     """SIGKILL the worker of the first trial once its run folder holds a checkpoint set."""
     while not stop.is_set():
-        for trial in _trial_dirs(out):
+        for trial in _live_trial_dirs(out, session):
             if list((trial / "run" / "checkpoints").glob("manifest_*.json")):
                 pid = _attempts(trial)[0]["pid"]
                 os.kill(pid, signal.SIGKILL)
-                killed.append((trial, pid))
+                killed.append((out / "tune" / trial.name, pid))
                 return
         time.sleep(0.02)
 
@@ -350,9 +367,10 @@ def _killed_worker_is_retried(tmp_path):
     from agents.train_lib import train
 
     out = tmp_path / "sweep"
-    spec = tiny(timesteps=3072, eval_every=None, checkpoint_every=512, closed_loop=False)
+    spec = tiny(timesteps=6144, eval_every=None, checkpoint_every=512, closed_loop=False)
     killed, stop = [], threading.Event()
-    watcher = threading.Thread(target=_kill_after_first_checkpoint, args=(out, killed, stop))
+    watcher = threading.Thread(target=_kill_after_first_checkpoint,
+                               args=(out, _session(), killed, stop))
     watcher.start()
     try:
         run_sweep(spec, out, verbose=0)
@@ -362,16 +380,16 @@ def _killed_worker_is_retried(tmp_path):
     assert len(killed) == 1
     trial, pid = killed[0]
     r = json.loads((trial / "run" / "results.json").read_text())
-    assert r["timesteps"] == 3072 and r["attempts"] == 2
+    assert r["timesteps"] == 6144 and r["attempts"] == 2
     first, second = _attempts(trial)
     assert first["pid"] == pid and second["pid"] != pid
     segments = r["segments"]  # the second attempt continued from a checkpoint, not from 0
     assert len(segments) == 2 and segments[0]["from"] == 0
-    assert 0 < segments[1]["from"] == segments[0]["to"] < 3072 and segments[1]["to"] == 3072
+    assert 0 < segments[1]["from"] == segments[0]["to"] < 6144 and segments[1]["to"] == 6144
     assert segments[1]["from"] % 512 == 0
     # and ends where the uninterrupted training of the same block and seed ends
     ref = train(tmp_path / "ref", trial_hyperparams(load_sweep(spec), r["point"]), seed=1,
-                total_timesteps=3072, checkpoint_every=10**9, eval_every=None,
+                total_timesteps=6144, checkpoint_every=10**9, eval_every=None,
                 progress_bar=False, env_id=load_sweep(spec).env_id)
     assert r["n_updates"] == ref.n_updates
     from stable_baselines3 import PPO
@@ -398,11 +416,7 @@ def test_two_node_cluster_loses_a_node(tmp_path):
     def remove_worker_node() -> None:
         # once both trials train, one on each node, the second node goes
         while not stop.is_set():
-            # the trials write on their node's copy of the trial folders (here the session's
-            # artifacts, synced to the storage folder from time to time)
-            trials = sorted({p.parent for p in Path(session).glob(
-                "artifacts/*/tune/driver_artifacts/*/attempts.jsonl")} | set(_trial_dirs(out)))
-            trials = list({t.name: t for t in trials}.values())
+            trials = _live_trial_dirs(out, session)
             nodes = {_attempts(t)[0]["node_id"] for t in trials}
             ready = all(list((t / "run" / "checkpoints").glob("manifest_*.json"))
                         for t in trials)
@@ -413,11 +427,12 @@ def test_two_node_cluster_loses_a_node(tmp_path):
             time.sleep(0.05)
 
     head_id = cluster.head_node.node_id
-    session = cluster.head_node.get_session_dir_path()
+    root = Path(cluster.head_node.get_session_dir_path())
+    session = (root, set(root.glob("artifacts/*")))
     watcher = threading.Thread(target=remove_worker_node)
     watcher.start()
     try:
-        run_sweep(tiny(seeds=[1, 2], timesteps=3072, checkpoint_every=512, eval_every=None,
+        run_sweep(tiny(seeds=[1, 2], timesteps=6144, checkpoint_every=512, eval_every=None,
                        closed_loop=False), out, address=cluster.address, verbose=0)
         assert not ray.is_initialized()  # run_sweep joined the cluster and left it
     finally:
@@ -427,14 +442,14 @@ def test_two_node_cluster_loses_a_node(tmp_path):
     assert removed == [worker.node_id]
     report = agg.write_report(out, reps=200)  # from the storage folder alone
     (config,) = report["configurations"]
-    assert config["seeds"] == [1, 2] and config["timesteps"] == 3072
+    assert config["seeds"] == [1, 2] and config["timesteps"] == 6144
     trials = _trial_dirs(out)
     firsts = {_attempts(t)[0]["node_id"] for t in trials}
     assert firsts == {worker.node_id, head_id}  # one trial on each node
     for t in trials:
         att = _attempts(t)
         r = json.loads((t / "run" / "results.json").read_text())
-        assert r["timesteps"] == 3072
+        assert r["timesteps"] == 6144
         if att[0]["node_id"] == worker.node_id:  # retried on the node that is left
             assert len(att) == 2 and att[1]["node_id"] == head_id
             assert r["segments"][1]["from"] > 0
