@@ -60,7 +60,7 @@ from airship_gym.envs import ENV_ID
 from .io import append_jsonl, atomic_write_json, atomic_write_text, atomic_write_yaml
 
 __all__ = ["SweepSpec", "load_sweep", "param_space", "trial_hyperparams", "run_trial",
-           "run_sweep", "RESULTS_FORMAT", "SPACE_KINDS", "SWEEP_KEYS"]
+           "run_sweep", "windy_summary", "RESULTS_FORMAT", "SPACE_KINDS", "SWEEP_KEYS"]
 
 log = logging.getLogger(__name__)
 
@@ -892,9 +892,6 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
     elif stored.exists() or exp.exists():
         raise ValueError(f"{out} already holds a sweep: resume it (--resume) or use another "
                          "folder")
-    out.mkdir(parents=True, exist_ok=True)
-    if not resume:
-        atomic_write_yaml(stored, spec.to_dict())
     address = address or os.environ.get("RAY_ADDRESS") or None
     started = False
     if not ray.is_initialized():
@@ -908,6 +905,9 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
         started = True
     try:
         _check_fits(spec)
+        out.mkdir(parents=True, exist_ok=True)
+        if not resume:
+            atomic_write_yaml(stored, spec.to_dict())
         trainable = _trainable(spec)
         if resume:
             tuner = tune.Tuner.restore(str(exp), trainable=trainable, resume_unfinished=True,

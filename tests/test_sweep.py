@@ -296,6 +296,12 @@ class TestLocalRay:
     def test_killed_worker_is_retried_from_its_checkpoint(self, tmp_path):
         _killed_worker_is_retried(tmp_path)
 
+    def test_a_trial_larger_than_every_node_is_refused(self, tmp_path):
+        with pytest.raises(ValueError, match=r"resources.cpu 3 per trial exceeds the largest "
+                                             r"node of the Ray cluster \(2 CPUs\)"):
+            run_sweep(tiny(resources={"cpu": 3}), tmp_path / "out")
+        assert not (tmp_path / "out").exists()
+
 
 def _tiny_sweep_reports(tmp_path):
     from ray.tune import ExperimentAnalysis
