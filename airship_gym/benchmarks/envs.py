@@ -13,8 +13,8 @@ import numpy as np
 
 from ..envs import ENV_ID
 
-__all__ = ["bench_env_step", "bench_env_vs_pendulum", "bench_gym_step", "bench_ppo_env_share",
-           "bench_vector_env", "bench_vector_robust", "benchmark_rows"]
+__all__ = ["CLOCKS", "bench_env_step", "bench_env_vs_pendulum", "bench_gym_step",
+           "bench_ppo_env_share", "bench_vector_env", "bench_vector_robust", "benchmark_rows"]
 
 
 def bench_gym_step(env_id: str, n_steps: int = 50_000, seed: int = 0, **kwargs) -> float:
@@ -56,10 +56,27 @@ def bench_env_vs_pendulum(n_steps: int = 50_000, repeats: int = 3) -> dict[str, 
     return {"airship": a, "pendulum": p, "ratio": a / p}
 
 
+#: Clocks of the benchmarks: wall time, or the CPU time of the whole process (all its
+#: threads), which a machine busy with other work does not inflate.
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def _clock(clock: str):
+    if clock not in CLOCKS:
+        raise ValueError(f"clock must be one of {sorted(CLOCKS)}, got {clock!r}")
+    return CLOCKS[clock]
+
+
 def bench_vector_env(num_envs: int = 1024, n_steps: int = 300, seed: int = 0,
-                     **env_kwargs) -> float:
+                     clock: str = "wall", **env_kwargs) -> float:
     """Airship-steps per second of :class:`~airship_gym.envs.vector.StationKeepingVectorEnv`
-    (``gym.make_vec`` with the vector entry point, next-step autoreset, random actions)."""
+    (``gym.make_vec`` with the vector entry point, next-step autoreset, random actions).
+
+    ``clock``: ``"wall"`` (default) or ``"cpu"`` (airship-steps per second of the process's
+    CPU time: with ``num_threads=1`` in ``env_kwargs``, the cost of a step on one core
+    whatever else the machine runs).
+    """
+    timer = _clock(clock)
     envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
                         **env_kwargs)
     envs.reset(seed=seed)
@@ -67,10 +84,10 @@ def bench_vector_env(num_envs: int = 1024, n_steps: int = 300, seed: int = 0,
     actions = [rng.uniform(-1, 1, (num_envs, 7)).astype(np.float32) for _ in range(16)]
     for a in actions[:5]:
         envs.step(a)
-    t0 = time.perf_counter()
+    t0 = timer()
     for i in range(n_steps):
         envs.step(actions[i & 15])
-    rate = num_envs * n_steps / (time.perf_counter() - t0)
+    rate = num_envs * n_steps / (timer() - t0)
     envs.close()
     return rate
 
@@ -139,26 +156,57 @@ def benchmark_rows(pendulum_rate: float, repeats: int = 3, n_steps: int = 50_000
     rows.append(("env", "vector env, N=1024, calm, 1300 steps (every airship resets once)",
                  rob["calm"], rob["calm"] / pendulum_rate))
     rows.append(("env", "same, turbulence and randomization on "
-                 f"({rob['turbulence_randomized'] / rob['calm']:.2f}x calm)",
+                 f"({rob['turbulence_randomized_ratio']:.2f}x calm)",
                  rob["turbulence_randomized"], rob["turbulence_randomized"] / pendulum_rate))
-    rows.append(("env", f"same, StationKeeping-v1 defaults ({rob['v1'] / rob['calm']:.2f}x calm)",
+    rows.append(("env", f"same, StationKeeping-v1 defaults ({rob['v1_ratio']:.2f}x calm)",
                  rob["v1"], rob["v1"] / pendulum_rate))
     return rows
 
 
-def bench_vector_robust(num_envs: int = 1024, n_steps: int = 1300, repeats: int = 3
+def bench_vector_robust(num_envs: int = 1024, n_steps: int = 1300, repeats: int = 3,
+                        clock: str = "wall", num_threads: int | None = None
                         ) -> dict[str, float]:
     """Airship-steps/s of the vector env in calm air, with turbulence and randomization, and
     on the ``v1`` defaults (turbulence, gusts, randomization, actuators, sensors, integrator),
-    interleaved, medians of ``repeats``. 1300 steps: every airship truncates at 1200 and
-    resets once, so the per-episode costs (drawing the airship, discretizing its turbulence)
-    are counted as often as in training."""
+    interleaved, medians of ``repeats``, and ``<case>_ratio``: the median over the repeats of
+    each case's rate over calm's in the same repeat. 1300 steps: every airship truncates at
+    1200 and resets once, so the per-episode costs (drawing the airship, discretizing its
+    turbulence) are counted as often as in training (under these random actions many
+    airships also terminate before: about 2.2 resets an airship in calm air, 2.6 in the
+    others, every one counted). ``clock`` and ``num_threads`` as in :func:`bench_vector_env`
+    (None: the env's default, one thread per CPU at this N).
+
+    Measured on the 2-core development machine while other jobs ran on it (N = 1024, 1300
+    steps, the ratios as above), before and after the reset path packed the drawn airship,
+    turbulence and gust without building their objects and the normals came from the
+    ziggurat (the calm rates come from separate runs; the ratios are what compares):
+
+    ======================================  ========  ============  =====
+    clock, threads (repeats)                calm      turb., rand.  v1
+    ======================================  ========  ============  =====
+    CPU, one thread, before (5)             278k/s    0.81x         0.70x
+    CPU, one thread, after (7)              302k/s    0.94x         0.89x
+    wall, the env's default (2), after (5)  301k/s    0.93x         0.88x
+    ======================================  ========  ============  =====
+
+    (Before, on the wall clock with two threads: 0.68x and 0.65x.) A reset cost 267 us with
+    turbulence and randomization and 460 us on the v1 defaults, 33 and 40-44 us after (13 us
+    calm), timed in a loop; inside the stepping loop, with cold caches, about three times
+    that. The compiled step alone (one core, best of 21) costs 2.8 us an airship in calm
+    air, 0.15 us more with turbulence and randomization (0.27 before) and 0.33 us more on
+    the v1 defaults (0.62 before).
+    """
     from ..envs import ROBUST_DEFAULTS
 
     cases = {"calm": {}, "turbulence_randomized": {"turbulence": 1.0, "randomize": True},
              "v1": dict(ROBUST_DEFAULTS)}
+    extra = {} if num_threads is None else {"num_threads": num_threads}
     rates: dict[str, list[float]] = {k: [] for k in cases}
     for _ in range(repeats):
         for k, kw in cases.items():
-            rates[k].append(bench_vector_env(num_envs, n_steps, **kw))
-    return {k: float(np.median(v)) for k, v in rates.items()}
+            rates[k].append(bench_vector_env(num_envs, n_steps, clock=clock, **kw, **extra))
+    out = {k: float(np.median(v)) for k, v in rates.items()}
+    calm = np.array(rates["calm"])
+    for k in ("turbulence_randomized", "v1"):  # against calm in the same repeat
+        out[k + "_ratio"] = float(np.median(np.array(rates[k]) / calm))
+    return out

@@ -45,10 +45,10 @@ from ..simulation.wind import (
     TURB_COEF_SIZE,
     TURB_NOISE,
     TURB_STATES,
-    gust_velocity,
+    gust_factor_at,
+    turbulence_advance_at,
     turbulence_init,
-    turbulence_step,
-    turbulence_velocity,
+    turbulence_velocity_at,
 )
 from . import rng
 from .actions import to_physical_into
@@ -131,11 +131,16 @@ def termination_code(x, station, max_distance, max_angle):
 def wind_of_time(E, out):
     """Mean wind plus turbulence (of the current filter state) plus gust (at the current time)
     of row ``E`` into ``out`` (3,)."""
-    for i in range(3):
-        out[i] = 0.0
     if E[E_TON] != 0.0:
-        turbulence_velocity(E[E_TS:E_TS + TURB_STATES], E[E_TC:E_TC + TURB_COEF_SIZE], out)
-    gust_velocity(E[E_GUST:E_GUST + GUST_SIZE], E[E_TIME], out)
+        out[0], out[1], out[2] = turbulence_velocity_at(E, E_TS, E, E_TC)
+    else:
+        for i in range(3):
+            out[i] = 0.0
+    if E[E_GUST] != 0.0 or E[E_GUST + 1] != 0.0 or E[E_GUST + 2] != 0.0:
+        f = gust_factor_at(E, E_GUST, E[E_TIME])
+        if f != 0.0:
+            for i in range(3):
+                out[i] += f * E[E_GUST + i]
     for i in range(3):
         out[i] += E[E_MEAN + i]
 
@@ -149,27 +154,24 @@ def measure_into(E, C, R, work, obs):
     station = E[E_STATION:E_STATION + 3]
     scales = C[C_SCALES:C_SCALES + MAX_OBS_DIM]
     observe_into(x, station, E[E_WIND:E_WIND + 3], E[E_PREV:E_PREV + 7], scales, obs)
-    if C[C_NOISE_ON] != 0.0:
-        nz = work[_W_NOISE]
-        nz2 = work[_W_NOISE + 1]
-        sd = C[C_NOISE_SD:C_NOISE_SD + N_NOISE]
-        psi = x[5]
-        cp, sp = math.cos(psi), math.sin(psi)
+    noisy = C[C_NOISE_ON] != 0.0
+    if not (noisy or C[C_INT_ON] != 0.0):
+        return
+    psi = x[5]
+    cp, sp = math.cos(psi), math.sin(psi)  # once for both
+    if noisy:  # indexed in place (no array views: this runs every step)
+        sd = C_NOISE_SD
         # position: measured NED error (noise of the horizontal axes isotropic), rotated
-        mN = x[0] - station[0] + sd[0] * nz[0]
-        mE = x[1] - station[1] + sd[1] * nz[1]
-        mD = x[2] - station[2] + sd[2] * nz[2]
+        mN = x[0] - station[0] + C[sd] * work[_W_NOISE, 0]
+        mE = x[1] - station[1] + C[sd + 1] * work[_W_NOISE, 1]
+        mD = x[2] - station[2] + C[sd + 2] * work[_W_NOISE, 2]
         obs[0] = _clip((cp * mN + sp * mE) / scales[0], 10.0)
         obs[1] = _clip((-sp * mN + cp * mE) / scales[1], 10.0)
         obs[2] = _clip(mD / scales[2], 10.0)
-        for k in range(3, 12):
-            obs[k] = _clip(obs[k] + sd[k] * nz[k] / scales[k],
+        for k in range(3, 14):
+            obs[k] = _clip(obs[k] + C[sd + k] * work[_W_NOISE + k // 12, k % 12] / scales[k],
                            1.0 if (k == 6 or k == 7) else 10.0)
-        for k in range(12, 14):
-            obs[k] = _clip(obs[k] + sd[k] * nz2[k - 12] / scales[k], 10.0)
     if C[C_INT_ON] != 0.0:
-        psi = x[5]
-        cp, sp = math.cos(psi), math.sin(psi)
         iN, iE, iD = E[E_INT], E[E_INT + 1], E[E_INT + 2]
         obs[OBS_DIM] = _clip((cp * iN + sp * iE) / scales[OBS_DIM], 10.0)
         obs[OBS_DIM + 1] = _clip((-sp * iN + cp * iE) / scales[OBS_DIM + 1], 10.0)
@@ -184,9 +186,9 @@ def _clip(v, b):
 @njit(cache=True, nogil=True)
 def draw_sensor_noise(C, R, work):
     """Draw this step's sensor normals into the scratch rows (when the noise is on)."""
-    if C[C_NOISE_ON] != 0.0:
-        rng.normals_into(R, work[_W_NOISE], 0, 12)
-        rng.normals_into(R, work[_W_NOISE + 1], 0, N_NOISE - 12)
+    if C[C_NOISE_ON] != 0.0:  # 12 normals in the first row, the rest in the next
+        for k in range(N_NOISE):
+            work[_W_NOISE + k // 12, k % 12] = rng.normal(R)
 
 
 @njit(cache=True, nogil=True)
@@ -202,18 +204,17 @@ def integrate_error(E, C, work):
     emax = C[C_INT_ERR]
     imax = C[C_INT_MAX]
     noise = C[C_NOISE_ON] != 0.0
-    e = work[_W_TURB_NOISE, 9:12]
     d2 = 0.0
     for i in range(3):
         ei = E[E_X + i] - E[E_STATION + i]
         if noise:
             ei += C[C_NOISE_SD + i] * work[_W_NOISE, i]
-        e[i] = ei
+        work[_W_TURB_NOISE, 9 + i] = ei
         d2 += ei * ei
     if d2 > C[C_INT_ZONE] * C[C_INT_ZONE]:
         return  # conditional integration: hold outside the zone
     for i in range(3):
-        E[E_INT + i] = _clip(E[E_INT + i] + dt * _clip(e[i], emax), imax)
+        E[E_INT + i] = _clip(E[E_INT + i] + dt * _clip(work[_W_TURB_NOISE, 9 + i], emax), imax)
 
 
 @njit(cache=True, nogil=True)
@@ -279,14 +280,14 @@ def step_core(a, E, C, P, R, work, obs):
     E[E_TIME] += C[C_DT]
     gusty = E[E_GUST] != 0.0 or E[E_GUST + 1] != 0.0 or E[E_GUST + 2] != 0.0
     if E[E_TON] != 0.0:
-        tn = work[_W_TURB_NOISE]
-        rng.normals_into(R, tn, 0, TURB_NOISE)
-        turbulence_step(E[E_TS:E_TS + TURB_STATES], E[E_TC:E_TC + TURB_COEF_SIZE], tn,
-                        work[_W_TURB_NOISE, 6:9])
+        n0 = rng.normal(R)
+        n1 = rng.normal(R)
+        n2 = rng.normal(R)
+        n3 = rng.normal(R)
+        n4 = rng.normal(R)
+        turbulence_advance_at(E, E_TS, E, E_TC, n0, n1, n2, n3, n4)
     if E[E_TON] != 0.0 or gusty:
-        wind_of_time(E, work[_W_TURB_NOISE, 6:9])
-        for i in range(3):
-            wind[i] = work[_W_TURB_NOISE, 6 + i]
+        wind_of_time(E, wind)
     terms = E[E_TERMS:E_TERMS + N_TERMS]
     total, d = reward_terms_into(x, station, ac, prev, code > 0, C[C_REWARD:C_REWARD + 7], terms)
     E[E_REWARD] = total
@@ -326,8 +327,8 @@ def start_row(E, C, R, episode, station, obs, work) -> None:
         E[E_TON] = 1.0
         E[E_TC:E_TC + TURB_COEF_SIZE] = episode.turbulence_coefficients
         _init_turbulence(E, R, work)
-    if episode.gust is not None:
-        E[E_GUST:E_GUST + GUST_SIZE] = episode.gust.pack()
+    if episode.packed_gust is not None:
+        E[E_GUST:E_GUST + GUST_SIZE] = episode.packed_gust
     observe_row(E, C, R, work, obs)
 
 

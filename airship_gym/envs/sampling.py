@@ -10,16 +10,25 @@ sequence of episodes does not depend on which of them had options.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..dynamics import AirshipModel, core
+from ..dynamics import layout as L
+from ..dynamics.draws import parameter_vector
 from ..dynamics.layout import MAX_STRIPS, N_FINS
 from ..parameters.airship import AirshipParams
 from ..parameters.uncertainty import ParameterDistribution
-from ..simulation.wind import Gust, GustDistribution, gusts_from_spec, turbulence_from_spec
+from ..simulation.wind import (
+    Gust,
+    GustDistribution,
+    _handbook_coefficients,
+    gusts_from_spec,
+    turbulence_from_spec,
+)
 from ..util.validation import (
     InputTypeError,
     check_array,
@@ -34,7 +43,7 @@ from ..util.validation import (
 
 __all__ = ["WIND_DISTRIBUTIONS", "ENVELOPE_FRACTION", "Envelope", "Episode", "EpisodeConfig",
            "CheckedOptions", "check_options", "holdable_vertical_wind_bound",
-           "holdable_wind_bound", "sample_episode", "episode_model"]
+           "holdable_wind_bound", "sample_episode", "episode_model", "episode_parameter_vector"]
 
 OPTION_KEYS = ("wind_ned", "initial_state", "params", "turbulence", "gusts")
 _OPTION_KEYS = set(OPTION_KEYS)
@@ -329,7 +338,16 @@ class EpisodeConfig:
                                  f"turbulence at wind_max = {self.wind_max} m/s")
         env.check_gust(self.gusts, "gusts")
 
-@dataclass(frozen=True)
+class _Deferred:
+    """A value built on first use: ``fn(*args)`` (an episode's airship, turbulence or gust,
+    which the compiled step does not need)."""
+
+    __slots__ = ("fn", "args")
+
+    def __init__(self, fn, *args) -> None:
+        self.fn, self.args = fn, args
+
+
 class Episode:
     """What :func:`sample_episode` draws.
 
@@ -353,16 +371,66 @@ class Episode:
         airship.
     noise_seed : int
         Seed of the airship's own generator (turbulence and sensor noise).
+    parameter_vector : ndarray or None
+        The compiled model's parameter vector of a drawn airship
+        (:func:`~airship_gym.dynamics.draws.parameter_vector`), or None
+        (the env's airship, or one given by the ``params`` option: its model packs it).
+
+    Notes
+    -----
+    A reset needs only the packed forms (the parameter vector, the turbulence coefficients,
+    the packed gust); the drawn :class:`~airship_gym.params.AirshipParams`,
+    :class:`~airship_gym.wind.DrydenTurbulence` and :class:`~airship_gym.wind.Gust` are built
+    from the same draws when first read (the same objects an eager build gives), which saves
+    most of a randomized reset's time.
     """
 
-    wind_ned: np.ndarray
-    initial_state: np.ndarray
-    params: AirshipParams | None = None
-    turbulence: object = None
-    turbulence_coefficients: np.ndarray | None = None
-    gust: Gust | None = None
-    gains: np.ndarray = field(default_factory=lambda: np.ones(2))
-    noise_seed: int = 0
+    __slots__ = ("wind_ned", "initial_state", "turbulence_coefficients", "gains", "noise_seed",
+                 "parameter_vector", "_params", "_turbulence", "_gust", "_packed_gust")
+
+    def __init__(self, wind_ned, initial_state, params=None, turbulence=None,
+                 turbulence_coefficients=None, gust=None, gains=None, noise_seed: int = 0,
+                 parameter_vector=None, packed_gust=None) -> None:
+        set_ = object.__setattr__
+        set_(self, "wind_ned", wind_ned)
+        set_(self, "initial_state", initial_state)
+        set_(self, "_params", params)
+        set_(self, "_turbulence", turbulence)
+        set_(self, "turbulence_coefficients", turbulence_coefficients)
+        set_(self, "_gust", gust)
+        set_(self, "gains", np.ones(2) if gains is None else gains)
+        set_(self, "noise_seed", noise_seed)
+        set_(self, "parameter_vector", parameter_vector)
+        if packed_gust is None and isinstance(gust, Gust):
+            packed_gust = gust.pack()
+        set_(self, "_packed_gust", packed_gust)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"Episode is read-only (cannot set {name!r})")
+
+    def __reduce__(self):
+        return (Episode, (self.wind_ned, self.initial_state, self._params, self._turbulence,
+                          self.turbulence_coefficients, self._gust, self.gains, self.noise_seed,
+                          self.parameter_vector, self._packed_gust))
+
+    def _resolve(self, name: str):
+        v = getattr(self, name)
+        if isinstance(v, _Deferred):
+            v = v.fn(*v.args)
+            object.__setattr__(self, name, v)
+        return v
+
+    @property
+    def params(self) -> AirshipParams | None:
+        return self._resolve("_params")
+
+    @property
+    def turbulence(self):
+        return self._resolve("_turbulence")
+
+    @property
+    def gust(self) -> Gust | None:
+        return self._resolve("_gust")
 
     @property
     def heaviness(self) -> float | None:
@@ -376,7 +444,14 @@ class Episode:
 
     @property
     def packed_gust(self) -> np.ndarray | None:
-        return None if self.gust is None else self.gust.pack()
+        """The gust packed for the compiled step (GUST_SIZE,), a copy, or None."""
+        return None if self._packed_gust is None else self._packed_gust.copy()
+
+    def __repr__(self) -> str:
+        return (f"Episode(wind_ned={self.wind_ned.tolist()}, "
+                f"initial_state={self.initial_state.tolist()}, params={self.params!r}, "
+                f"turbulence={self.turbulence!r}, gust={self.gust!r}, "
+                f"gains={self.gains.tolist()}, noise_seed={self.noise_seed})")
 
 
 class CheckedOptions(dict):
@@ -526,20 +601,31 @@ def sample_episode(rng: np.random.Generator, config: EpisodeConfig,
     psi = math.pi * (2.0 * z[6] - 1.0)
     drift = z[7] < config.drift_probability
     k = 8
-    params = None
+    scale = config.uncertainty_scale
+    params = P = None
     if config.randomize:
         m = config.parameters.n_uniforms
-        params = config.parameters.draw(z[k:k + m], config.uncertainty_scale)
+        zp = z[k:k + m]
+        P = parameter_vector(config.parameters, zp, scale)
+        if P is None:
+            params = config.parameters.draw(zp, scale)
+        else:  # the airship itself is built when first read
+            params = _Deferred(config.parameters.draw, zp, scale)
         k += m
     turbulence_spec = config.turbulence
     gusts = config.gusts
-    gust = None
+    gust = packed_gust = None
     if isinstance(gusts, GustDistribution):
-        gust = gusts.draw(z[k:k + GustDistribution.N_UNIFORMS])
+        zg = z[k:k + GustDistribution.N_UNIFORMS]
+        if scale == 1.0:
+            packed_gust = gusts._draw_packed(zg)
+            if packed_gust is not None:
+                gust = _Deferred(gusts.draw, zg)
+        else:
+            gust = gusts.draw(zg)
         k += GustDistribution.N_UNIFORMS
     elif isinstance(gusts, Gust):
         gust = gusts
-    scale = config.uncertainty_scale
     if scale != 1.0:
         if gust is not None:
             gust = Gust(gust.amplitude * scale, gust.rise_time, gust.direction_ned,
@@ -554,11 +640,11 @@ def sample_episode(rng: np.random.Generator, config: EpisodeConfig,
         if "initial_state" in options:
             state = options["initial_state"]
         if "params" in options:
-            params = options["params"]
+            params, P = options["params"], None
         if "turbulence" in options:
             turbulence_spec = options["turbulence"]
         if "gusts" in options:
-            gust = options["gusts"]
+            gust, packed_gust = options["gusts"], None
     if state is None:
         st = np.asarray(station, dtype=np.float64)
         state = np.zeros(12)
@@ -571,16 +657,27 @@ def sample_episode(rng: np.random.Generator, config: EpisodeConfig,
             for i in range(3):
                 state[6 + i] = S[3 * i] * wind[0] + S[3 * i + 1] * wind[1] + S[3 * i + 2] * wind[2]
     turbulence = coefficients = None
-    if turbulence_spec is not None:
+    if isinstance(turbulence_spec, numbers.Real):  # the handbook's, scaled (True is 1)
+        coefficients = _handbook_coefficients(wind, float(turbulence_spec), config.dt)
+        if coefficients is not None:  # the object itself is built when first read
+            turbulence = _Deferred(turbulence_from_spec, turbulence_spec, wind)
+    elif turbulence_spec is not None:
         turbulence = turbulence_from_spec(turbulence_spec, wind)
         if turbulence is not None:
             coefficients = turbulence.coefficients(config.dt)
     gains = np.ones(2)
     if params is not None:
         base = base_params if base_params is not None else AirshipParams.as800()
-        gains[0] = params.thrust_max / base.thrust_max
-        gains[1] = params.tail_thrust_max / base.tail_thrust_max
-    return Episode(wind, state, params, turbulence, coefficients, gust, gains, noise_seed)
+        if P is not None:  # the drawn thrusts, as the airship holds them
+            thrust, tail = P[L.I_TMAX], P[L.I_TAIL_MAX]
+        else:
+            thrust, tail = params.thrust_max, params.tail_thrust_max
+        gains[0] = thrust / base.thrust_max
+        gains[1] = tail / base.tail_thrust_max
+    if isinstance(gust, Gust):
+        packed_gust = gust.pack()
+    return Episode(wind, state, params, turbulence, coefficients, gust, gains, noise_seed,
+                   P, packed_gust)
 
 
 def episode_model(base: AirshipModel, episode: Episode) -> AirshipModel:
@@ -588,3 +685,11 @@ def episode_model(base: AirshipModel, episode: Episode) -> AirshipModel:
     if episode.params is None or episode.params is base.params:
         return base
     return AirshipModel(episode.params, base.formulation, base.aerodynamics)
+
+
+def episode_parameter_vector(base: AirshipModel, episode: Episode) -> np.ndarray:
+    """The compiled model's parameter vector of ``episode`` (that of :func:`episode_model`):
+    the drawn one when the draw packed it, else the model's."""
+    if episode.parameter_vector is not None:
+        return episode.parameter_vector
+    return episode_model(base, episode).P

@@ -37,6 +37,7 @@ from .sampling import (
     EpisodeConfig,
     check_options,
     episode_model,
+    episode_parameter_vector,
     sample_episode,
 )
 
@@ -399,7 +400,7 @@ class StationKeepingEnv(gym.Env):
         self._work = np.zeros(K.WORK_SHAPE)
         self._obs = np.zeros(n_obs, dtype=np.float32)
         self._P = self.model.P
-        self.episode_model = self.model
+        self._episode_model: AirshipModel | None = self.model
         self.episode: Episode | None = None
         self._renderer = None
         self._trail: deque | None = None
@@ -439,7 +440,17 @@ class StationKeepingEnv(gym.Env):
     @property
     def params(self) -> AirshipParams:
         """This episode's parameters (randomized when ``randomize`` is set)."""
-        return self.episode_model.params
+        p = None if self.episode is None else self.episode.params
+        return self.model.params if p is None else p
+
+    @property
+    def episode_model(self) -> AirshipModel:
+        """The model of this episode's airship (:attr:`model` unless randomized or given by
+        the ``params`` option); built when first read (the step needs only its parameter
+        vector)."""
+        if self._episode_model is None:
+            self._episode_model = episode_model(self.model, self.episode)
+        return self._episode_model
 
     def set_uncertainty_scale(self, scale: float) -> None:
         """Scale the uncertainty of the next episodes (a curriculum): parameter ranges shrunk
@@ -476,8 +487,8 @@ class StationKeepingEnv(gym.Env):
 
     def _start(self, ep: Episode) -> None:
         self.episode = ep
-        self.episode_model = episode_model(self.model, ep)
-        self._P = self.episode_model.P
+        self._episode_model = None
+        self._P = episode_parameter_vector(self.model, ep)
         K.start_row(self._E, self._C, self._R, ep, self.station, self._obs, self._work)
         self._time = 0.0
         if self.render_mode is not None:
@@ -529,7 +540,7 @@ class StationKeepingEnv(gym.Env):
                                self.model.action_high)
         return Snapshot(state=E[:12].copy(), station=np.array(self.station),
                         wind_ned=E[K.E_WSTEP:K.E_WSTEP + 3].copy(), action_physical=u,
-                        radius=self.radius, params=self.episode_model.params,
+                        radius=self.radius, params=self.params,
                         trail=np.array(self._trail) if self._trail else np.empty((0, 3)),
                         time=self._time, distance=float(E[K.E_DIST]))
 

@@ -16,8 +16,10 @@ seeded ``seed + i`` by ``reset(seed=seed)`` as Gymnasium's vector environments d
 infos, through autoresets too).
 
 Domain randomisation: the vector environment holds one parameter vector per airship, an
-``(N, SIZE)`` array; with ``randomize=True`` a sub-environment's row is rebuilt from its drawn
-heaviness and ``a_z`` whenever it resets (about 0.2 ms per reset).
+``(N, SIZE)`` array; with ``randomize=True`` a sub-environment's row is rewritten from its
+drawn airship whenever it resets, packed directly from the draw
+(:func:`~airship_gym.dynamics.draws.parameter_vector`; the
+:class:`~airship_gym.params.AirshipParams` itself is built only when read).
 
 For Stable-Baselines3, :class:`airship_gym.envs.sb3.StationKeepingSB3VecEnv` (see
 :func:`airship_gym.envs.sb3.make_sb3_vec_env`) adapts the same engine to SB3's ``VecEnv`` API;
@@ -47,7 +49,7 @@ from ..util.validation import (
 )
 from . import kernels as K
 from .rewards import REWARD_TERMS
-from .sampling import OPTION_KEYS, check_options, episode_model, sample_episode
+from .sampling import OPTION_KEYS, check_options, episode_parameter_vector, sample_episode
 from .station_keeping import StationKeepingEnv
 
 __all__ = ["PER_ENV_ATTRS", "StationKeepingVectorEnv"]
@@ -152,7 +154,7 @@ class StationKeepingVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._seeds: list[int | None] = [None] * n
         self._episodes: list = [None] * n
-        self._models = [t.model] * n
+        self._row_P = [t.model.P] * n  # the vector each row of _P holds
         self._trails = [deque(maxlen=200) for _ in range(self.render_envs)]
         self._renderer = None
         self._needs_reset = True
@@ -190,7 +192,7 @@ class StationKeepingVectorEnv(VectorEnv):
             "state": lambda i: E[i, K.E_X:K.E_X + 12].copy(),
             "wind_ned": lambda i: E[i, K.E_MEAN:K.E_MEAN + 3].copy(),
             "prev_action": lambda i: E[i, K.E_PREV:K.E_PREV + 7].copy(),
-            "params": lambda i: self._models[i].params,
+            "params": self._params,
             "episode": lambda i: self._episodes[i],
             "np_random": self._rng,
             "np_random_seed": lambda i: self._seeds[i],
@@ -200,6 +202,10 @@ class StationKeepingVectorEnv(VectorEnv):
             raise AttributeError(f"{name!r} is not a per-environment attribute; valid: "
                                  f"{list(PER_ENV_ATTRS)}")
         return [get(int(i)) for i in idx]
+
+    def _params(self, i: int):
+        p = None if self._episodes[i] is None else self._episodes[i].params
+        return self.template.model.params if p is None else p
 
     @property
     def states(self) -> np.ndarray:
@@ -281,11 +287,11 @@ class StationKeepingVectorEnv(VectorEnv):
         t = self.template
         ep = sample_episode(self._rng(i), t.config, t.station, options, t.model.params,
                             t.envelope)
-        model = episode_model(t.model, ep)
         self._episodes[i] = ep
-        if model is not self._models[i]:
-            self._P[i] = model.P
-        self._models[i] = model
+        P = episode_parameter_vector(t.model, ep)
+        if P is not self._row_P[i]:
+            self._P[i] = P
+            self._row_P[i] = P
         K.start_row(self._E[i], self._C, self._R[i], ep, t.station, self._obs[i], self._work)
         self._steps[i] = 0
         if i < self.render_envs:
@@ -475,7 +481,7 @@ class StationKeepingVectorEnv(VectorEnv):
                                    t.model.action_high)
             snap = Snapshot(state=E[:12].copy(), station=np.array(t.station),
                             wind_ned=E[K.E_WSTEP:K.E_WSTEP + 3].copy(), action_physical=u,
-                            radius=t.radius, params=self._models[i].params,
+                            radius=t.radius, params=self._params(i),
                             trail=np.array(self._trails[i]) if self._trails[i]
                             else np.empty((0, 3)),
                             time=float(self._steps[i]) * t.dt, distance=float(E[K.E_DIST]))

@@ -24,11 +24,18 @@ import yaml
 
 from .airship import _DEGREE_FIELDS, _GROUP_PREFIX, NON_PARAMETER_GROUPS, AirshipParams
 
-__all__ = ["HEAVINESS", "ParameterDistribution"]
+__all__ = ["HEAVINESS", "PACKED_FIELDS", "ParameterDistribution"]
 
 #: Name of the heaviness ``(m - m_B) / m_B`` among the distribution's fields (it replaces
 #: ``mass``).
 HEAVINESS = "heaviness"
+#: Fields :func:`airship_gym.dynamics.draws.parameter_vector` writes into the compiled model's
+#: parameter vector directly (those of the data file's ranges, and a few more): a draw over
+#: these needs no :class:`~airship_gym.parameters.AirshipParams` to be flown.
+PACKED_FIELDS = frozenset({HEAVINESS, "a_x", "a_z", "J_x", "J_y", "J_z", "J_xz", "C_D0",
+                           "eta_Cdc", "eta_k", "fin_lift_slope", "fin_stall_angle",
+                           "fin_efficiency", "fin_control_slope", "thrust_max",
+                           "tail_thrust_max"})
 
 
 def _ranges_from_mapping(data) -> dict[str, tuple[float, float, str]]:
@@ -159,9 +166,7 @@ class ParameterDistribution:
             changes["mass"] = (1.0 + values[HEAVINESS]) * self.base.rho * self.base.volume
         return self.base.replace(**changes) if changes else self.base
 
-    def draw(self, z, scale: float = 1.0) -> AirshipParams:
-        """The airship of uniforms ``z`` (see :meth:`values`); ``scale`` in [0, 1] shrinks
-        every range about the base airship's value (0: the base airship; a curriculum)."""
+    def _scaled_values(self, z, scale: float) -> dict[str, float]:
         values = self.values(z)
         if scale != 1.0:
             if not (0.0 <= scale <= 1.0):
@@ -169,7 +174,12 @@ class ParameterDistribution:
             for n, v in values.items():
                 nominal = self.base.heaviness if n == HEAVINESS else getattr(self.base, n)
                 values[n] = nominal + scale * (v - nominal)
-        return self._apply(values)
+        return values
+
+    def draw(self, z, scale: float = 1.0) -> AirshipParams:
+        """The airship of uniforms ``z`` (see :meth:`values`); ``scale`` in [0, 1] shrinks
+        every range about the base airship's value (0: the base airship; a curriculum)."""
+        return self._apply(self._scaled_values(z, scale))
 
     def sample(self, rng: np.random.Generator) -> AirshipParams:
         """One airship drawn with ``rng``."""

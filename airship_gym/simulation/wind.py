@@ -33,12 +33,15 @@ __all__ = [
     "GustDistribution",
     "NoWind",
     "dryden_low_altitude",
+    "gust_factor_at",
     "gust_velocity",
     "gusts_from_spec",
     "turbulence_from_spec",
+    "turbulence_advance_at",
     "turbulence_init",
     "turbulence_step",
     "turbulence_velocity",
+    "turbulence_velocity_at",
     "w20_from_mean_wind",
 ]
 
@@ -209,12 +212,18 @@ def dryden_low_altitude(w20: float, altitude: float) -> tuple[np.ndarray, np.nda
     """
     w20 = _scalar(w20, "w20", low=0.0)
     altitude = _scalar(altitude, "altitude", low=0.0, low_open=True)
-    h = _clamped_ft(altitude)
+    sigma_u, sigma_w, L_u, L_w = _handbook(w20, _clamped_ft(altitude))
+    return np.array([sigma_u, sigma_u, sigma_w]), np.array([L_u, L_u, L_w])
+
+
+def _handbook(w20: float, h: float) -> tuple[float, float, float, float]:
+    """``(sigma_u, sigma_w, L_u, L_w)`` (m/s, m) of :func:`dryden_low_altitude` for W20 (m/s)
+    and the clamped altitude ``h`` (ft); unchecked (the one place the relations are
+    evaluated)."""
     d = 0.177 + 0.000823 * h
     sigma_w = 0.1 * w20
     sigma_u = sigma_w / d ** 0.4
-    L_u = h / d ** 1.2 * FT
-    return np.array([sigma_u, sigma_u, sigma_w]), np.array([L_u, L_u, h * FT])
+    return sigma_u, sigma_w, h / d ** 1.2 * FT, h * FT
 
 
 def w20_from_mean_wind(speed: float, altitude: float) -> float:
@@ -225,7 +234,11 @@ def w20_from_mean_wind(speed: float, altitude: float) -> float:
     """
     speed = _scalar(speed, "speed", low=0.0)
     altitude = _scalar(altitude, "altitude", low=0.0, low_open=True)
-    h = _clamped_ft(altitude)
+    return _w20(speed, _clamped_ft(altitude))
+
+
+def _w20(speed: float, h: float) -> float:
+    """:func:`w20_from_mean_wind` for the clamped altitude ``h`` (ft), unchecked."""
     return speed * math.log(20.0 / Z0_FT) / math.log(h / Z0_FT)
 
 
@@ -252,20 +265,37 @@ def _block_step(s, i, coef, b, n1, n2):
 
 
 @njit(cache=True, nogil=True)
-def turbulence_velocity(s, coef, out):
-    """NED turbulence velocity (3,) of state ``s`` into ``out`` (no update, mean not included).
+def turbulence_velocity_at(S, i, K, j):
+    """NED turbulence velocity ``(N, E, D)`` of the state ``S[i:i + TURB_STATES]`` with the
+    coefficients ``K[j:j + TURB_COEF_SIZE]`` (offsets into any arrays, possibly the same one:
+    the compiled step keeps both in the airship's row).
 
     ``(u, v, w)`` in wind axes is ``(s[0], C_v s[1:3], C_w s[3:5])``; NED is that turned by the
     wind azimuth psi: ``N = cos psi u - sin psi v``, ``E = sin psi u + cos psi v``, ``D = w``.
     """
-    u = s[0]
-    v = coef[C_V + B_C] * s[1] + coef[C_V + B_C + 1] * s[2]
-    w = coef[C_W + B_C] * s[3] + coef[C_W + B_C + 1] * s[4]
-    c = coef[C_COS]
-    sn = coef[C_SIN]
-    out[0] = c * u - sn * v
-    out[1] = sn * u + c * v
-    out[2] = w
+    u = S[i]
+    v = K[j + C_V + B_C] * S[i + 1] + K[j + C_V + B_C + 1] * S[i + 2]
+    w = K[j + C_W + B_C] * S[i + 3] + K[j + C_W + B_C + 1] * S[i + 4]
+    c = K[j + C_COS]
+    sn = K[j + C_SIN]
+    return c * u - sn * v, sn * u + c * v, w
+
+
+@njit(cache=True, nogil=True)
+def turbulence_advance_at(S, i, K, j, n0, n1, n2, n3, n4):
+    """Advance the state ``S[i:i + TURB_STATES]`` one step (exact discretization) with the
+    coefficients ``K[j:j + TURB_COEF_SIZE]`` and the unit normals ``n0`` (u), ``n1, n2`` (v),
+    ``n3, n4`` (w)."""
+    S[i] = K[j + C_U_PHI] * S[i] + K[j + C_U_Q] * n0
+    _block_step(S, i + 1, K, j + C_V, n1, n2)
+    _block_step(S, i + 3, K, j + C_W, n3, n4)
+
+
+@njit(cache=True, nogil=True)
+def turbulence_velocity(s, coef, out):
+    """NED turbulence velocity (3,) of state ``s`` into ``out`` (no update, mean not included;
+    see :func:`turbulence_velocity_at`)."""
+    out[0], out[1], out[2] = turbulence_velocity_at(s, 0, coef, 0)
 
 
 @njit(cache=True, nogil=True)
@@ -281,11 +311,10 @@ def turbulence_step(s, coef, noise, out):
     """Advance ``s`` one step (exact discretization) and write its NED velocity (3,) to ``out``.
 
     ``noise`` (TURB_NOISE,) holds unit normals; ``out`` receives the turbulence velocity of the
-    new state, without the mean wind.
+    new state, without the mean wind (:func:`turbulence_advance_at`,
+    :func:`turbulence_velocity_at`).
     """
-    s[0] = coef[C_U_PHI] * s[0] + coef[C_U_Q] * noise[0]
-    _block_step(s, 1, coef, C_V, noise[1], noise[2])
-    _block_step(s, 3, coef, C_W, noise[3], noise[4])
+    turbulence_advance_at(s, 0, coef, 0, noise[0], noise[1], noise[2], noise[3], noise[4])
     turbulence_velocity(s, coef, out)
 
 
@@ -301,29 +330,38 @@ def _turbulence_run(s, coef, noise, out, start):
 
 
 @njit(cache=True, nogil=True)
-def gust_velocity(g, t, out):
-    """Add the gust packed in ``g`` (GUST_SIZE,) at time ``t`` (s) into ``out`` (3,).
+def gust_factor_at(G, j, t):
+    """Shape factor ``f`` (0 to 1) at time ``t`` (s) of the gust packed in
+    ``G[j:j + GUST_SIZE]`` (an offset into any array: the compiled step keeps it in the
+    airship's row); the gust velocity is ``f`` times the packed peak vector.
 
     ``f = (1 - cos(pi tau / t_rise)) / 2`` for ``0 <= tau < t_rise`` (``tau = t - t0``), 1 for
-    the hold time after it, then the mirror image of the rise, 0 before and after;
-    ``out += f g[0:3]``.
+    the hold time after it, then the mirror image of the rise, 0 before and after.
     """
-    tau = t - g[3]
+    tau = t - G[j + 3]
     if not tau > 0.0:
-        return
-    tr = g[4]
-    th = g[5]
+        return 0.0
+    tr = G[j + 4]
+    th = G[j + 5]
     if tau < tr:
-        f = 0.5 * (1.0 - math.cos(math.pi * tau / tr))
-    elif tau <= tr + th:
-        f = 1.0
-    elif tau < 2.0 * tr + th:
-        f = 0.5 * (1.0 - math.cos(math.pi * (tau - th) / tr))
-    else:
-        return
-    out[0] += f * g[0]
-    out[1] += f * g[1]
-    out[2] += f * g[2]
+        return 0.5 * (1.0 - math.cos(math.pi * tau / tr))
+    if tau <= tr + th:
+        return 1.0
+    if tau < 2.0 * tr + th:
+        return 0.5 * (1.0 - math.cos(math.pi * (tau - th) / tr))
+    return 0.0
+
+
+@njit(cache=True, nogil=True)
+def gust_velocity(g, t, out):
+    """Add the gust packed in ``g`` (GUST_SIZE,) at time ``t`` (s) into ``out`` (3,):
+    ``out += f g[0:3]`` with the shape factor ``f`` of :func:`gust_factor_at` (nothing is
+    added where ``f`` is 0)."""
+    f = gust_factor_at(g, 0, t)
+    if f != 0.0:
+        out[0] += f * g[0]
+        out[1] += f * g[1]
+        out[2] += f * g[2]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -337,49 +375,100 @@ def _second_order_block(sigma: float, T: float, dt: float) -> np.ndarray:
     ``T x1' = -x1 + sqrt(2 T / pi) n``, ``T x2' = -x2 + x1``, ``y = sigma (sqrt(3/2) x1 +
     (1 - sqrt(3)) / sqrt(2) x2)``, whose transfer function from n to y is
     ``sigma sqrt(T / pi) (1 + sqrt(3) T s) / (1 + T s)^2`` (``T = L / V``), the handbook filter.
+    Computed by the compiled :func:`_block_into`.
     """
-    # Closed forms (an episode builds its coefficients at every reset: scipy's expm and
-    # Lyapunov solver took 1.2 ms, these take microseconds). With x = t / T, a = dt / T:
-    # Phi = e^{-a} [[1, 0], [a, 1]]; Qd = 2 int_0^a e^{-2x} [[1, x], [x, x^2]] dx;
-    # P = lim_{a -> inf} Qd = [[1, 1/2], [1/2, 1/2]]. The scipy forms (Van Loan's block
-    # exponential, the Lyapunov equation) are the tests' independent check.
+    out = np.empty(BLOCK_SIZE)
+    _block_into(out, 0, float(sigma), float(T), float(dt))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _chol2_into(out, off, q11, q21, q22):
+    """Lower Cholesky factor (l11, l21, l22) of the 2x2 positive semi-definite matrix
+    ``[[q11, q21], [q21, q22]]`` into ``out[off:off + 3]``; written out so that a nearly
+    singular Qd (dt much shorter than T) gives l22 = 0 rather than an error from round-off."""
+    l11 = math.sqrt(max(q11, 0.0))
+    l21 = q21 / l11 if l11 > 0.0 else 0.0
+    out[off] = l11
+    out[off + 1] = l21
+    out[off + 2] = math.sqrt(max(q22 - l21 * l21, 0.0))
+
+
+@njit(cache=True, nogil=True)
+def _block_into(out, off, sigma, T, dt):
+    """The packed v/w block of :func:`_second_order_block` into ``out[off:off + BLOCK_SIZE]``.
+
+    Closed forms (an episode builds its coefficients at every reset: scipy's expm and Lyapunov
+    solver took 1.2 ms, these take well under a microsecond). With x = t / T, a = dt / T:
+    Phi = e^{-a} [[1, 0], [a, 1]]; Qd = 2 int_0^a e^{-2x} [[1, x], [x, x^2]] dx;
+    P = lim_{a -> inf} Qd = [[1, 1/2], [1/2, 1/2]]. The scipy forms (Van Loan's block
+    exponential, the Lyapunov equation) are the tests' independent check.
+    """
     a = dt / T
     e = math.exp(-a)
-    Phi = np.array([[e, 0.0], [a * e, e]])
+    out[off + B_PHI] = e
+    out[off + B_PHI + 1] = 0.0
+    out[off + B_PHI + 2] = a * e
+    out[off + B_PHI + 3] = e
     q11 = -math.expm1(-2.0 * a)
     if a < 0.05:  # series of the two integrals, free of cancellation for short steps
-        i1 = i2 = 0.0
+        i1 = 0.0
+        i2 = 0.0
         term = 1.0  # (-2)^k / k!
+        ak = a * a  # a^(k + 2)
         for k in range(16):
-            i1 += term * a ** (k + 2) / (k + 2)
-            i2 += term * a ** (k + 3) / (k + 3)
+            i1 += term * ak / (k + 2)
+            i2 += term * ak * a / (k + 3)
             term *= -2.0 / (k + 1)
+            ak *= a
     else:
         E2 = math.exp(-2.0 * a)
         i1 = (1.0 - E2 * (2.0 * a + 1.0)) / 4.0
         i2 = (1.0 - E2 * (2.0 * a * a + 2.0 * a + 1.0)) / 4.0
-    Qd = np.array([[q11, 2.0 * i1], [2.0 * i1, 2.0 * i2]])
-    P = np.array([[1.0, 0.5], [0.5, 0.5]])
-    out = np.empty(BLOCK_SIZE)
-    out[B_PHI:B_PHI + 4] = Phi.ravel()
-    out[B_LQ:B_LQ + 3] = _chol2(Qd)
-    out[B_LP:B_LP + 3] = _chol2(P)
-    out[B_C] = sigma * math.sqrt(1.5)
-    out[B_C + 1] = sigma * (1.0 - math.sqrt(3.0)) / math.sqrt(2.0)
-    return out
+    _chol2_into(out, off + B_LQ, q11, 2.0 * i1, 2.0 * i2)
+    _chol2_into(out, off + B_LP, 1.0, 0.5, 0.5)
+    out[off + B_C] = sigma * math.sqrt(1.5)
+    out[off + B_C + 1] = sigma * (1.0 - math.sqrt(3.0)) / math.sqrt(2.0)
 
 
-def _chol2(Q: np.ndarray) -> tuple:
-    """Lower Cholesky factor of a 2x2 positive semi-definite matrix (l11, l21, l22).
+@njit(cache=True, nogil=True)
+def _coefficients_into(c, su, sv, sw, Tu, Tv, Tw, cos_psi, sin_psi, dt):
+    """The packed coefficients (TURB_COEF_SIZE,) of :meth:`DrydenTurbulence.coefficients`
+    into ``c``: intensities (m/s), time constants (s), the azimuth's cosine and sine, ``dt``
+    (s)."""
+    a = math.exp(-dt / Tu)
+    c[C_U_PHI] = a
+    c[C_U_Q] = su * math.sqrt(-math.expm1(-2.0 * dt / Tu))
+    c[C_U_P] = su
+    _block_into(c, C_V, sv, Tv, dt)
+    _block_into(c, C_W, sw, Tw, dt)
+    c[C_COS] = cos_psi
+    c[C_SIN] = sin_psi
+    c[C_DT] = dt
 
-    Written out so that a nearly singular Qd (dt much shorter than T) gives l22 = 0 rather than
-    an error from round-off.
+
+def _handbook_coefficients(mean_wind_ned: np.ndarray, scale: float, dt: float,
+                           altitude: float = 50.0, min_speed: float = 0.5) -> np.ndarray | None:
+    """``turbulence_from_spec(scale, mean_wind_ned).coefficients(dt)`` without building the
+    turbulence object (the reset path of the environments), to the bit; None for
+    ``scale == 0``.
+
+    The arguments are not checked: the environments pass their validated configuration and
+    options (a float64 wind (3,), a scale >= 0, dt > 0).
     """
-    q11 = max(Q[0, 0], 0.0)
-    l11 = math.sqrt(q11)
-    l21 = Q[1, 0] / l11 if l11 > 0.0 else 0.0
-    l22 = math.sqrt(max(Q[1, 1] - l21 * l21, 0.0))
-    return (l11, l21, l22)
+    if scale == 0.0:
+        return None
+    speed = math.hypot(mean_wind_ned[0], mean_wind_ned[1])
+    h = _clamped_ft(altitude)
+    su, sw, Lu, Lw = _handbook(_w20(speed, h), h)
+    if scale != 1.0:
+        su, sw = scale * su, scale * sw
+    V = max(speed, min_speed)
+    az = math.atan2(mean_wind_ned[1], mean_wind_ned[0]) if speed > CALM_SPEED else 0.0
+    c = np.empty(TURB_COEF_SIZE)
+    _coefficients_into(c, su, su, sw, Lu / V, Lu / V, Lw / V, math.cos(az), math.sin(az),
+                       float(dt))
+    return c
 
 
 class DrydenTurbulence:
@@ -491,17 +580,10 @@ class DrydenTurbulence:
         cached = self._coef_cache.get(dt)
         if cached is not None:
             return cached.copy()
-        sig, T = self.sigma, self.time_constants
+        sig, T = self.sigma.tolist(), self.time_constants.tolist()
         c = np.empty(TURB_COEF_SIZE)
-        a = math.exp(-dt / T[0])
-        c[C_U_PHI] = a
-        c[C_U_Q] = sig[0] * math.sqrt(-math.expm1(-2.0 * dt / T[0]))
-        c[C_U_P] = sig[0]
-        c[C_V:C_V + BLOCK_SIZE] = _second_order_block(sig[1], T[1], dt)
-        c[C_W:C_W + BLOCK_SIZE] = _second_order_block(sig[2], T[2], dt)
-        c[C_COS] = math.cos(self.azimuth)
-        c[C_SIN] = math.sin(self.azimuth)
-        c[C_DT] = dt
+        _coefficients_into(c, sig[0], sig[1], sig[2], T[0], T[1], T[2],
+                           math.cos(self.azimuth), math.sin(self.azimuth), dt)
         self._coef_cache[dt] = c
         return c.copy()
 
@@ -603,15 +685,15 @@ class Gust:
         self.amplitude = _scalar(amplitude, "amplitude", low=0.0)
         self.rise_time = _scalar(rise_time, "rise_time", low=0.0, low_open=True)
         d = _vector(direction_ned, "direction_ned", 3)
-        norm = float(np.linalg.norm(d))
-        if norm == 0.0:
+        if float(np.linalg.norm(d)) == 0.0:
             raise ValueError(f"direction_ned must be a non-zero vector, got {direction_ned!r}")
-        d = d / norm
-        d.setflags(write=False)
-        self.direction_ned = d
         self.start_time = _scalar(start_time, "start_time")
         self.hold_time = _scalar(hold_time, "hold_time", low=0.0, allow_inf=True)
-        self._packed = self._pack()
+        self._packed = _pack_gust(self.amplitude, self.rise_time, d, self.start_time,
+                                  self.hold_time)
+        d = _unit(d)
+        d.setflags(write=False)
+        self.direction_ned = d
 
     @classmethod
     def from_bearing(cls, amplitude, rise_time, from_deg, vertical=0.0, start_time=0.0,
@@ -629,14 +711,6 @@ class Gust:
         speed = float(np.linalg.norm(peak))
         direction = peak if speed > 0 else np.array([-math.cos(b), -math.sin(b), 0.0])
         return cls(speed, rise_time, direction, start_time, hold_time)
-
-    def _pack(self) -> np.ndarray:
-        g = np.empty(GUST_SIZE)
-        g[:3] = self.amplitude * self.direction_ned
-        g[3] = self.start_time
-        g[4] = self.rise_time
-        g[5] = self.hold_time
-        return g
 
     def pack(self) -> np.ndarray:
         """Packed gust (GUST_SIZE,): peak vector NED (m/s), start, rise and hold times (s)."""
@@ -677,6 +751,23 @@ class Gust:
         return (f"Gust(amplitude={self.amplitude}, rise_time={self.rise_time}, "
                 f"direction_ned={self.direction_ned.tolist()}, start_time={self.start_time}, "
                 f"hold_time={self.hold_time})")
+
+
+def _unit(direction) -> np.ndarray:
+    d = np.array(direction, dtype=np.float64)
+    return d / float(np.linalg.norm(d))
+
+
+def _pack_gust(amplitude: float, rise_time: float, direction, start_time: float,
+               hold_time: float) -> np.ndarray:
+    """Packed gust (GUST_SIZE,) of checked values: ``amplitude`` times the unit
+    ``direction``, start, rise and hold times (the one place a gust is packed)."""
+    g = np.empty(GUST_SIZE)
+    g[:3] = amplitude * _unit(direction)
+    g[3] = start_time
+    g[4] = rise_time
+    g[5] = hold_time
+    return g
 
 
 class GustDistribution:
@@ -731,15 +822,27 @@ class GustDistribution:
         z = _vector(z, "z", self.N_UNIFORMS)
         if np.any(z < 0) or np.any(z >= 1):
             raise ValueError(f"z must lie in [0, 1), got {z.tolist()}")
+        v = self._values(z)
+        return None if v is None else Gust(v[0], v[1], v[2], start_time=v[3], hold_time=v[4])
+
+    def _values(self, z) -> tuple | None:
+        """``(amplitude, rise_time, direction, start_time, hold_time)`` of uniforms ``z``
+        (unchecked), or None."""
         if not z[0] < self.probability:
             return None
         azimuth = 2.0 * math.pi * (z[0] / self.probability)
         f = self.vertical_fraction * (2.0 * z[5] - 1.0)
         h = math.sqrt(1.0 - f * f)
         direction = (h * math.cos(azimuth), h * math.sin(azimuth), f)
-        return Gust(self._pick(self.amplitude, z[1]), self._pick(self.rise_time, z[2]),
-                    direction, start_time=self._pick(self.start_time, z[3]),
-                    hold_time=self._pick(self.hold_time, z[4]))
+        return (float(self._pick(self.amplitude, z[1])), float(self._pick(self.rise_time, z[2])),
+                direction, float(self._pick(self.start_time, z[3])),
+                float(self._pick(self.hold_time, z[4])))
+
+    def _draw_packed(self, z) -> np.ndarray | None:
+        """``draw(z).pack()`` without building the :class:`Gust` (the reset path of the
+        environments), to the bit; ``z`` (N_UNIFORMS,) in [0, 1) is not checked."""
+        v = self._values(z)
+        return None if v is None else _pack_gust(*v)
 
     def __repr__(self) -> str:
         return (f"GustDistribution(amplitude={self.amplitude}, rise_time={self.rise_time}, "
