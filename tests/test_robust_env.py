@@ -393,3 +393,33 @@ def test_vector_env_takes_the_scale_through_the_sb3_adapter():
     venv.env_method("set_uncertainty_scale", 0.0)
     venv.reset()
     assert [p.heaviness for p in venv.get_attr("params")] == [0.0, 0.0]
+
+
+def test_the_integrator_zone_decides_where_the_integrator_runs():
+    """A start at rest 8 m below the station, engines stopped, in calm air (an equilibrium of
+    the neutrally buoyant airship, so it stays there): with the
+    5 m zone the integrator holds at 0; with integrator_zone=None it integrates the error,
+    clamped to 5 m per axis, 0.5 m s a 0.1 s step, to the 30 m s clamp; 10 m integrates
+    too; bad zones are refused naming the argument."""
+    import gymnasium as gym
+
+    x0 = np.zeros(12)
+    x0[2] = 8.0
+    got = {}
+    for zone in (5.0, None, 10.0):
+        env = gym.make("airship_gym/StationKeeping-v0", integrator=True,
+                       integrator_zone=zone).unwrapped
+        env.reset(seed=0, options={"wind_ned": [0.0, 0.0, 0.0], "initial_state": x0})
+        stop = np.array([-1, -1, 0, 0, 0, 0, 0], dtype=np.float32)
+        for k in range(70):
+            obs, *_ = env.step(stop)
+            if k == 29 and zone is None:  # 30 steps of 0.5 m s
+                assert float(obs[23]) * 10.0 == pytest.approx(15.0, rel=1e-6)
+        assert env.state[2] == pytest.approx(8.0, abs=1e-6)
+        got[zone] = float(obs[23]) * 10.0
+    assert got[5.0] == 0.0
+    assert got[None] == pytest.approx(30.0, abs=1e-9)
+    assert got[10.0] == pytest.approx(30.0, abs=1e-9)
+    for bad in (0.0, -1.0, float("nan"), "5"):
+        with pytest.raises((ValueError, TypeError), match="integrator_zone"):
+            gym.make("airship_gym/StationKeeping-v0", integrator=True, integrator_zone=bad)

@@ -53,6 +53,9 @@ INTEGRATOR_ERROR_CLAMP = 5.0
 #: The integrator runs only while the measured distance to the station is below this, m
 #: (conditional integration; it holds its value outside).
 INTEGRATOR_ZONE = 5.0
+#: The zone of an integrator that runs everywhere (``integrator_zone=None``), m: beyond any
+#: distance an episode reaches.
+_EVERYWHERE = 1e12
 #: Divisor of the observed integrator entries, m s.
 INTEGRATOR_SCALE = 10.0
 #: Names of the integrator entries of the ``v1`` observation.
@@ -68,8 +71,10 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
                     max_distance: float, max_angle: float, dt: float,
                     scales: np.ndarray, actuators: ActuatorModel | None = None,
                     sensors: SensorModel | None = None, command_delay: bool = False,
-                    integrator: bool = False) -> np.ndarray:
-    """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`)."""
+                    integrator: bool = False,
+                    integrator_zone: float | None = INTEGRATOR_ZONE) -> np.ndarray:
+    """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`);
+    ``integrator_zone`` None integrates everywhere."""
     C = np.zeros(K.C_SIZE)
     C[K.C_LOW:K.C_LOW + 7] = model.action_low
     C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
@@ -95,7 +100,7 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
     C[K.C_INT_MAX] = INTEGRATOR_CLAMP
     C[K.C_INT_SCALE] = INTEGRATOR_SCALE
     C[K.C_INT_ERR] = INTEGRATOR_ERROR_CLAMP
-    C[K.C_INT_ZONE] = INTEGRATOR_ZONE
+    C[K.C_INT_ZONE] = _EVERYWHERE if integrator_zone is None else integrator_zone
     C.setflags(write=False)
     return C
 
@@ -169,7 +174,8 @@ class StationKeepingEnv(gym.Env):
     | 21-23 | integrated position error: forward, right, down     | 10        | 10    | m s   |
 
     Entries 21-23 (``integrator=True`` only): the time integral of the NED position error,
-    run only while the measured distance to the station is below 5 m (it holds outside), each
+    run only while the measured distance to the station is below ``integrator_zone`` (5 m;
+    it holds outside; None: everywhere), each
     axis' error clamped to 5 m and the integral to +/-30 m s (anti-windup), zero at the
     episode start, turned into the heading frame like the
     position. With ``sensor_noise`` the position, velocity, attitude, rates and air data carry
@@ -265,6 +271,7 @@ class StationKeepingEnv(gym.Env):
     | `sensor_noise`      | None          | None (exact), True (as built), scale, dict     |
     | `command_delay`     | False         | apply each command one step late               |
     | `integrator`        | False         | observe the integrated position error          |
+    | `integrator_zone`   | 5.0           | m; the integrator holds beyond it; None: never |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -307,6 +314,7 @@ class StationKeepingEnv(gym.Env):
                  wind_distribution: str = "speed", turbulence=None, gusts=None,
                  actuators=None, sensor_noise=None, command_delay: bool = False,
                  integrator: bool = False, parameter_ranges=None,
+                 integrator_zone: float | None = INTEGRATOR_ZONE,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -327,6 +335,9 @@ class StationKeepingEnv(gym.Env):
         randomize = check_bool(randomize, "randomize")
         self.command_delay = check_bool(command_delay, "command_delay")
         self.integrator = check_bool(integrator, "integrator")
+        self.integrator_zone = (None if integrator_zone is None else
+                                check_real(integrator_zone, "integrator_zone", low=0.0,
+                                           low_open=True))
         actuators, sensor_noise = (bool(v) if isinstance(v, np.bool_) else v
                                    for v in (actuators, sensor_noise))
         with named("actuators"):
@@ -394,7 +405,7 @@ class StationKeepingEnv(gym.Env):
         self._C = build_constants(self.model, self.reward_weights, self.radius,
                                   self.max_distance, self.max_angle, self.dt, self.obs_scales,
                                   self.actuators, self.sensor_noise, self.command_delay,
-                                  self.integrator)
+                                  self.integrator, self.integrator_zone)
         self._E = np.zeros(K.E_SIZE)
         self._R = np.zeros(1, dtype=np.uint64)
         self._work = np.zeros(K.WORK_SHAPE)
