@@ -408,6 +408,7 @@ def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
 def test_closed_loop_is_the_same_for_every_wind_direction(lqr):
     """The observation is yaw-symmetric: rotating the wind rotates the equilibrium only."""
     cases = [c for c in default_sweep(4.0, 4.0) if c.speed > 0]
+    assert len(cases) == 3  # 4 m/s from each direction (an empty sweep would pass below)
     rep = check_policy(lqr, cases, settle_seconds=100)
     poles = [np.sort_complex(np.array([complex(*p) for p in e["policy"]["poles"]]))
              for e in rep["cases"]]

@@ -357,6 +357,18 @@ def test_the_wind_is_drawn_as_documented():
     _within(h2.mean(), W * W / 2, W * W / math.sqrt(12), 8000)
 
 
+def test_the_vertical_wind_is_symmetric_about_zero():
+    """``U(-W_v, W_v)``: ``E[w_v] = 0`` (sd ``W_v / sqrt(3)``), ``P(w_v < 0) = 1 / 2``
+    (binomial sd ``1 / 2``) and ``E[|w_v|] = W_v / 2`` (sd ``W_v / sqrt(12)``). ``U(0, W_v)``
+    has the same ``E[w_v^2] = W_v^2 / 3`` but ``E[w_v] = W_v / 2`` and no downward winds."""
+    Wv = 0.5
+    _, w = _draws(EpisodeConfig(wind_max=4.0, wind_vertical_max=Wv), 8000)
+    assert np.abs(w[:, 2]).max() <= Wv
+    _within(w[:, 2].mean(), 0.0, Wv / math.sqrt(3), 8000)
+    _within(np.mean(w[:, 2] < 0.0), 0.5, 0.5, 8000)
+    _within(np.abs(w[:, 2]).mean(), Wv / 2, Wv / math.sqrt(12), 8000)
+
+
 def test_reward_weights_defaults_are_the_documented_ones():
     assert RewardWeights().vector(5.0).tolist() == [1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 5.0]
 
@@ -402,3 +414,73 @@ def test_batch_size_must_divide_the_rollout_not_the_steps_per_env():
     assert hp["batch_size"] == 64
     with pytest.raises(ValueError, match=r"batch_size must divide n_envs \* n_steps \(4 \* 40\)"):
         load_hyperparams(overrides={"n_envs": 4, "n_steps": 40, "batch_size": 64})
+
+
+# ---------------------------------------------------------------------------- integrator
+def test_the_integrated_error_is_observed_in_the_heading_frame():
+    """Nose east (``psi = pi / 2``): the heading frame's forward axis points east and its
+    right axis south, so the three integrator entries are ``(I_E, -I_N, I_D) / 10`` (the
+    integrator scale, m s). Held near (3, -2, 1) m for 10 steps of 0.1 s, ``I`` is near
+    ``(3, -2, 1)`` m s: entries near (-0.2, -0.3, 0.1)."""
+    env = StationKeepingEnv(integrator=True, **CALM)
+    env.reset(seed=0, options={"initial_state": state(N=3.0, E=-2.0, D=1.0, psi=math.pi / 2)})
+    for _ in range(10):
+        obs, *_ = env.step(np.array([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    iN, iE, iD = env.integrated_error
+    assert (iN, iE, iD) == pytest.approx((3.0, -2.0, 1.0), abs=0.1)
+    psi = env.state[5]
+    assert psi == pytest.approx(math.pi / 2, abs=0.01)
+    c, s = math.cos(psi), math.sin(psi)
+    np.testing.assert_allclose(obs[21:24], [(c * iN + s * iE) / 10, (-s * iN + c * iE) / 10,
+                                            iD / 10], rtol=1e-6, atol=1e-7)
+    assert obs[21:24] == pytest.approx((-0.2, -0.3, 0.1), abs=0.01)
+
+
+# ---------------------------------------------------------------------------- propulsion
+def test_engine_forces_and_moments_at_thirty_degrees_of_vectoring_by_hand():
+    """Starboard 15 N, port 5 N, tilted 30 deg up along ``(cos mu, 0, -sin mu)``, engines at
+    ``(0.4, +/-0.65, 1.3)`` m (as800.yaml), tail motor 2 N at x = -4.5 m. Force
+    ``(20 cos 30, 2, -20 sin 30) = (10 sqrt(3), 2, -10)`` N; ``r x d = (-y s, z c + x s, -y c)``
+    summed over the engines: roll ``-0.65 x 0.5 x 10 = -3.25``, pitch
+    ``(1.3 sqrt(3) / 2 + 0.4 / 2) 20 = 13 sqrt(3) + 4``, yaw
+    ``-0.65 sqrt(3) / 2 x 10 - 4.5 x 2 = -3.25 sqrt(3) - 9`` N m."""
+    from airship_gym import AirshipModel, AirshipParams
+
+    p = AirshipParams.as800()
+    assert (p.engine_x, p.engine_y, p.engine_z, p.tail_x) == (0.4, 0.65, 1.3, -4.5)
+    F = AirshipModel(p).terms(state(), np.array([15.0, 5.0, math.pi / 6, 0, 0, 0, 2.0]))["F_p"]
+    r3 = math.sqrt(3.0)
+    np.testing.assert_allclose(F, [10 * r3, 2.0, -10.0, -3.25, 13 * r3 + 4, -3.25 * r3 - 9],
+                               rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------- closed-loop sweep
+def test_the_default_sweep_includes_its_largest_wind():
+    """Calm air once, then 1, 2, .., 5 m/s from each of the three directions: 1 + 5 x 3 = 16
+    cases, the last a 5 m/s crosswind from the east, ``(0, -5, 0)`` NED (the air moves west);
+    a step of 2.5 m/s gives 2.5 and 5; a step equal to the maximum gives that wind alone."""
+    from agents.closed_loop import default_sweep
+
+    cases = default_sweep(5.0, 1.0)
+    assert len(cases) == 16 and cases[0].speed == 0.0 and cases[0].direction == "calm"
+    assert [c.speed for c in cases[1:]] == [s for s in (1.0, 2.0, 3.0, 4.0, 5.0)
+                                            for _ in range(3)]
+    assert cases[-1].direction == "crosswind"
+    np.testing.assert_allclose(cases[-1].wind_ned, (0.0, -5.0, 0.0), atol=1e-12)
+    np.testing.assert_allclose(cases[2].wind_ned, (-1 / math.sqrt(2), -1 / math.sqrt(2), 0.0),
+                               atol=1e-12)  # 1 m/s quartering, from 45 deg
+    assert sorted({c.speed for c in default_sweep(5.0, 2.5)}) == [0.0, 2.5, 5.0]
+    assert [c.speed for c in default_sweep(4.0, 4.0)] == [0.0, 4.0, 4.0, 4.0]
+
+
+# ---------------------------------------------------------------------------- curriculum ramp
+def test_the_uncertainty_ramp_is_in_the_half_open_unit_interval():
+    """``uncertainty_ramp`` is the fraction of the run the curriculum widens over, in (0, 1]:
+    1 (widening over the whole run) is accepted, 0 and 1.0000001 are refused."""
+    from agents.train_lib import load_hyperparams
+
+    assert load_hyperparams(overrides={"uncertainty_ramp": 1})["uncertainty_ramp"] == 1
+    assert load_hyperparams(overrides={"uncertainty_ramp": 1.0})["uncertainty_ramp"] == 1.0
+    for bad in (0, 0.0, -0.5, 1.0000001):
+        with pytest.raises(ValueError, match=r"uncertainty_ramp must be a number in \(0, 1\]"):
+            load_hyperparams(overrides={"uncertainty_ramp": bad})
