@@ -122,15 +122,22 @@ def _bad(key: str, value, allowed: str) -> ValueError:
     return ValueError(f"sweep file: {key} is {value!r}; {allowed}")
 
 
+def _from_text(value):
+    """A string that spells a number (YAML 1.1 reads ``2e7`` as one) as that float; anything
+    else unchanged."""
+    if isinstance(value, str):
+        try:
+            return float(value)
+        except ValueError:
+            pass
+    return value
+
+
 def _count(key: str, value, allow_none: bool = False, allow_zero: bool = False) -> int | None:
     """A whole positive number (``2e7`` and ``"2e7"`` accepted), ``None`` where allowed."""
     if value is None and allow_none:
         return None
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+    value = _from_text(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or int(value) != value \
             or value < 0 or (value == 0 and not allow_zero):
@@ -140,11 +147,7 @@ def _count(key: str, value, allow_none: bool = False, allow_zero: bool = False) 
 
 
 def _number(key: str, value, positive: bool = False) -> float:
-    if isinstance(value, str):
-        try:
-            value = float(value)
-        except ValueError:
-            pass
+    value = _from_text(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or (positive and value <= 0):
         raise _bad(key, value, "allowed: a finite number" + (" > 0" if positive else ""))
