@@ -45,16 +45,21 @@ METRICS = {
 
 
 def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
-                 max_episode_steps: int = 1200, progress: bool = False,
+                 max_episode_steps: int | None = None, progress: bool = False,
                  record: bool = False) -> dict[str, Any]:
     """Run one episode per spec; return per-episode metrics (and trajectories if ``record``).
 
-    Returns a dict with ``episodes`` (list of metric dicts in spec order) and, with ``record``,
-    ``states`` (N, T + 1, 12), ``actions`` (N, T, 7, normalized) and ``alive`` (N, T + 1).
+    ``max_episode_steps`` defaults to the registered episode length,
+    :data:`airship_gym.envs.MAX_EPISODE_STEPS` (120 s at 10 Hz). Returns a dict with
+    ``episodes`` (list of metric dicts in spec order) and, with ``record``, ``states``
+    (N, T + 1, 12), ``actions`` (N, T, 7, normalized) and ``alive`` (N, T + 1).
     """
+    from airship_gym.envs import MAX_EPISODE_STEPS
     from airship_gym.envs.actions import action_to_physical
     from airship_gym.envs.vector import StationKeepingVectorEnv
 
+    if max_episode_steps is None:
+        max_episode_steps = MAX_EPISODE_STEPS
     env_kwargs = dict(env_kwargs or {})
     n = len(specs)
     venv = StationKeepingVectorEnv(num_envs=n, max_episode_steps=max_episode_steps,
@@ -203,8 +208,9 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
     """
     env_kwargs = dict(env_kwargs or {})
     wmax = float(wind_max if wind_max is not None else env_kwargs.get("wind_max", 5.0))
-    wv = float(env_kwargs.get("wind_vertical_max", 0.5))
-    specs = make_suite(suite, wind_max=wmax, wind_vertical_max=wv)
+    wv = env_kwargs.get("wind_vertical_max")  # else the env's default, as make_suite's
+    specs = (make_suite(suite, wind_max=wmax) if wv is None
+             else make_suite(suite, wind_max=wmax, wind_vertical_max=float(wv)))
     res = run_episodes(policy, specs, env_kwargs=env_kwargs, progress=progress)
     eps = res["episodes"]
     n_bins = max(s.wind_bin for s in specs) + 1

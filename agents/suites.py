@@ -94,9 +94,13 @@ def mismatch_airships(base=None, draws: int = 20) -> dict:
     return out
 
 
-def make_suite(name: str, wind_max: float = 5.0, wind_vertical_max: float = 0.5
+def make_suite(name: str, wind_max: float = 5.0, wind_vertical_max: float | None = None
                ) -> list[EpisodeSpec]:
     """The episodes of suite ``name`` (``"smoke"``, ``"small"`` or ``"full"``).
+
+    ``wind_vertical_max`` (m/s) defaults to the environment's own
+    (:class:`airship_gym.envs.sampling.EpisodeConfig`, 0.5 m/s): the suites blow the vertical
+    wind the training drew.
 
     Raises
     ------
@@ -105,7 +109,12 @@ def make_suite(name: str, wind_max: float = 5.0, wind_vertical_max: float = 0.5
     """
     if name not in SUITES:
         raise ValueError(f"unknown suite {name!r}; choose from {sorted(SUITES)}")
-    if not (np.isfinite(wind_max) and wind_max >= 0 and wind_vertical_max >= 0):
+    if wind_vertical_max is None:
+        from airship_gym.envs.sampling import EpisodeConfig
+
+        wind_vertical_max = EpisodeConfig.wind_vertical_max
+    if not (np.isfinite(wind_max) and wind_max >= 0 and np.isfinite(wind_vertical_max)
+            and wind_vertical_max >= 0):
         raise ValueError("wind_max and wind_vertical_max must be finite and >= 0")
     if name == "mismatch":
         base = make_suite("small", wind_max, wind_vertical_max)

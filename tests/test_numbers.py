@@ -484,3 +484,65 @@ def test_the_uncertainty_ramp_is_in_the_half_open_unit_interval():
     for bad in (0, 0.0, -0.5, 1.0000001):
         with pytest.raises(ValueError, match=r"uncertainty_ramp must be a number in \(0, 1\]"):
             load_hyperparams(overrides={"uncertainty_ramp": bad})
+
+
+# ---------------------------------------------------------------------------- evaluation defaults
+def test_the_suites_blow_the_env_s_vertical_wind_and_run_its_episode_length():
+    """Without ``env_kwargs`` an evaluation uses the environment's own settings, not copies of
+    them: the vertical wind of every suite episode is within the env's +/-0.5 m/s
+    (``EpisodeConfig.wind_vertical_max``) and the episodes are the registered 1200 steps
+    (120 s at 0.1 s). Zero commands in calm air leave the neutrally buoyant airship where it
+    started (within 10 m of the station), so it runs to truncation."""
+    from agents.eval_lib import evaluate_policy_on_suite, run_episodes
+    from agents.suites import EpisodeSpec, make_suite
+    from airship_gym.envs import MAX_EPISODE_STEPS
+
+    assert EpisodeConfig.wind_vertical_max == 0.5 and MAX_EPISODE_STEPS == 1200
+    specs = make_suite("smoke")
+    vertical = np.array([s.wind_ned[2] for s in specs])
+    assert np.all(np.abs(vertical) <= 0.5) and np.abs(vertical).max() > 0.25
+    np.testing.assert_array_equal(
+        vertical, [s.wind_ned[2] for s in make_suite("smoke", wind_vertical_max=0.5)])
+    idle = _Constant([np.array([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0])])
+    rep = evaluate_policy_on_suite(idle, "smoke", progress=False, envelope=14.8)
+    np.testing.assert_array_equal([e["wind_ned"][2] for e in rep["episodes"]], vertical)
+    calm = [EpisodeSpec(index=0, seed=3, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)]
+    ep = run_episodes(idle, calm)["episodes"][0]
+    assert ep["steps"] == 1200 and ep["terminated"] is False
+
+
+# ---------------------------------------------------------------------------- trim and rank
+def test_the_station_keeping_trim_is_the_same_at_every_station():
+    """The model has no preferred point (the state's position enters no force): the trim at a
+    station ``p`` is the trim at the origin moved to ``p``, and the default station is the
+    origin itself (3 m/s headwind from the north, and a quartering 2 m/s)."""
+    import airship_gym as ag
+    from airship_gym.analysis import trim_station_keeping
+
+    model = ag.AirshipModel(ag.AirshipParams.as800(), "paper")
+    for wind in ((-3.0, 0.0, 0.0), (-math.sqrt(2.0), -math.sqrt(2.0), 0.0)):
+        base = trim_station_keeping(model, wind)
+        np.testing.assert_array_equal(base.state[:3], (0.0, 0.0, 0.0))
+        moved = trim_station_keeping(model, wind, position=(120.0, -35.0, -40.0))
+        np.testing.assert_array_equal(moved.state[:3], (120.0, -35.0, -40.0))
+        np.testing.assert_allclose(moved.state[3:], base.state[3:], atol=1e-10)
+        np.testing.assert_allclose(moved.action, base.action, atol=1e-10)
+
+
+def test_controllable_rank_is_relative_to_the_largest_singular_value():
+    """With ``A = 0`` the controllability matrix is ``[B, 0, 0]``: singular values 1e6, 1 and
+    1e-7 for ``B = diag(1e6, 1, 1e-7)``. At ``rel_tol`` 1e-10 the cut is 1e-4 (1e-10 x 1e6):
+    rank 2. Scaling ``B`` by any factor scales every singular value alike: the rank stays 2
+    (at 1e-8 the largest is 1e-2, the smallest 1e-15); a diagonal ``A`` with distinct entries
+    and a ``B`` of ones is controllable (Vandermonde), rank 3."""
+    from airship_gym.analysis.linearize import controllable_rank
+
+    B = np.diag([1e6, 1.0, 1e-7])
+    Z = np.zeros((3, 3))
+    for c in (1.0, 1e-8, 1e8):
+        assert controllable_rank(Z, c * B) == 2
+    assert controllable_rank(Z, B, rel_tol=1e-14) == 3
+    assert controllable_rank(Z, B, rel_tol=1e-7) == 2  # cut 0.1
+    assert controllable_rank(Z, B, rel_tol=1e-5) == 1  # cut 10
+    assert controllable_rank(np.diag([-1.0, -2.0, -3.0]), np.ones((3, 1))) == 3
+    assert controllable_rank(np.diag([-1.0, -1.0, -3.0]), np.ones((3, 1))) == 2
