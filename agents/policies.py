@@ -422,7 +422,8 @@ def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"``: the shipped PPO policy)
     a path to a run folder holding ``model.zip`` and ``vecnormalize.pkl`` or to an rl-zoo3
     run folder, or the path of a model ``.zip`` in one of them (an rl-zoo3 run's
-    ``best_model.zip``).
+    ``best_model.zip``), or of a training checkpoint (``<run>/checkpoints/ckpt_<T>.zip``, with
+    its own ``vecnormalize_<T>.pkl`` and the run's ``env_kwargs``; named ``<run>@<T>``).
 
     ``wind_max`` (m/s, finite, >= 0, within the AS800's holdable envelope) is the top of the
     wind range the LQR-family schedules are designed for. ``env``: for PPO policies, the env
@@ -469,6 +470,16 @@ def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     if path.is_dir():
         return PPOPolicy.load(path, name=path.name, env=env)
     if path.is_file() and path.suffix == ".zip":
+        step = path.stem[len("ckpt_"):]
+        if path.parent.name == "checkpoints" and path.stem.startswith("ckpt_") and step.isdigit():
+            # a training checkpoint: its own normalizer, the run folder's env_kwargs
+            run = path.parent.parent
+            policy = PPOPolicy.load(path.parent, name=f"{run.name}@{int(step)}",
+                                    model_file=path.name, stats_file=f"vecnormalize_{step}.pkl")
+            policy.env_kwargs = _training_env_kwargs(run)
+            if env is not None:
+                policy.check_env(env)
+            return policy
         return PPOPolicy.load(path.parent, name=path.parent.name, model_file=path.name, env=env)
     raise ValueError(f"unknown policy {str(spec)!r}: use lqr, lqi, trim-hold, "
                      f"{', '.join(PRETRAINED)} or a run folder (no folder {str(path)!r})")

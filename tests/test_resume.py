@@ -444,3 +444,24 @@ def test_training_on_the_robust_id_records_its_registered_kwargs(tmp_path):
     with pytest.raises(ValueError, match="env_id"):
         train(run, resume=True, env_id="airship_gym/StationKeeping-v0",
               progress_bar=False)
+
+
+def test_a_checkpoint_loads_as_a_policy_with_its_own_normalizer(reference):
+    """``load_policy("<run>/checkpoints/ckpt_<T>.zip")``: the last checkpoint acts as the final
+    model does (it is the same network and statistics); an earlier one has its own statistics,
+    those of ``vecnormalize_<T>.pkl``, not the final ones."""
+    import pickle
+
+    from agents.policies import load_policy
+
+    final = load_policy(str(reference))
+    last = load_policy(str(reference / "checkpoints" / f"ckpt_{DONE:010d}.zip"))
+    early = load_policy(str(reference / "checkpoints" / "ckpt_0000003072.zip"))
+    assert early.name == "run@3072" and last.name == f"run@{DONE}"
+    assert last.env_kwargs == final.env_kwargs
+    obs = np.random.default_rng(0).normal(size=(5, final.obs_dim)).astype(np.float32)
+    np.testing.assert_array_equal(last.act(obs), final.act(obs))
+    with open(reference / "checkpoints" / "vecnormalize_0000003072.pkl", "rb") as f:
+        stats = pickle.load(f)
+    np.testing.assert_array_equal(early.obs_mean, stats.obs_rms.mean)
+    assert not np.array_equal(early.obs_mean, final.obs_mean)
