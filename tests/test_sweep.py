@@ -420,13 +420,13 @@ def test_two_node_cluster_loses_a_node(tmp_path):
     removed, stop = [], threading.Event()
 
     def remove_worker_node() -> None:
-        # once both trials train, one on each node, the second node goes
+        # once the trial on the second node has a checkpoint, that node goes (the trial on
+        # the head may be done by then on a loaded machine: it need not be training still)
         while not stop.is_set():
-            trials = _live_trial_dirs(out, session)
-            nodes = {_attempts(t)[0]["node_id"] for t in trials}
-            ready = all(list((t / "run" / "checkpoints").glob("manifest_*.json"))
-                        for t in trials)
-            if len(trials) == 2 and len(nodes) == 2 and ready:
+            on_worker = [t for t in _live_trial_dirs(out, session)
+                         if _attempts(t) and _attempts(t)[0]["node_id"] == worker.node_id]
+            if any(list((t / "run" / "checkpoints").glob("manifest_*.json"))
+                   for t in on_worker):
                 cluster.remove_node(worker, allow_graceful=False)
                 removed.append(worker.node_id)
                 return
