@@ -216,7 +216,8 @@ class ClosedLoop:
     Parameters
     ----------
     policy
-        Has ``act(obs)``; memoryless PPO policies also ``normalize`` and ``torch_mean``
+        Has ``act(obs)``; memoryless PPO policies also ``normalize``, ``normalize_unclipped``,
+        ``normalizer_scale`` and ``torch_mean``
         (autograd). Policies with memory have ``memory_size``, ``get_memory``, ``set_memory``
         (see the module notes) and optionally ``memory_bounds`` and ``memory_names``.
     model : AirshipModel
@@ -398,12 +399,10 @@ class ClosedLoop:
         # the policy reads the first n entries (a v0 policy in an env that observes more)
         n = int(getattr(p, "obs_dim", o.size))
         on = o[:n]
+        scale = p.normalizer_scale()
         if p.obs_mean is not None:
-            scale = 1.0 / np.sqrt(p.obs_var + p.epsilon)
-            zn = (on - p.obs_mean) * scale
-            inside = (np.abs(zn) < p.clip_obs).astype(np.float64)
+            inside = (np.abs(p.normalize_unclipped(on)) < p.clip_obs).astype(np.float64)
         else:
-            scale = np.ones(n)
             inside = np.ones(n)
         zt = torch.as_tensor(p.normalize(on)).reshape(1, -1)
         Jm = torch.autograd.functional.jacobian(lambda t: p.torch_mean(t)[0], zt)
@@ -420,8 +419,8 @@ class ClosedLoop:
         7 x n_m) and of the next memory (n_m x 21, n_m x n_m), clipping included."""
         nm = self.n_mem
         m = np.empty(0) if m is None else np.asarray(m, dtype=np.float64)
-        if nm == 0 and hasattr(self.policy, "torch_mean") and hasattr(self.policy,
-                                                                      "normalize"):
+        if nm == 0 and all(hasattr(self.policy, k) for k in (
+                "torch_mean", "normalize", "normalize_unclipped", "normalizer_scale")):
             return self._torch_jacobian(o), np.zeros((N_ACT, 0)), np.zeros((0, o.size)), \
                 np.zeros((0, 0))
         if nm == 0 and hasattr(self.policy, "act_unclipped"):
@@ -565,8 +564,7 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
     p = loop.policy
     if getattr(p, "obs_mean", None) is not None:
         names = getattr(loop, "obs_names", OBS_NAMES)
-        n_o = len(p.obs_mean)
-        zn = (o[:n_o] - p.obs_mean) / np.sqrt(p.obs_var + p.epsilon)
+        zn = p.normalize_unclipped(o)
         clipped_obs = [names[i] for i in np.flatnonzero(np.abs(zn) >= p.clip_obs)]
     # linear prediction against the nonlinear loop: 1 deg pitch, 0.1 m/s sway, and a tenth of
     # that (where the Jacobian is right, the error of the linear prediction shrinks with it)

@@ -383,8 +383,24 @@ class PPOPolicy(Memoryless):
             obs = obs[..., :n]
         if self.obs_mean is None:
             return obs.astype(np.float32)
-        z = (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
+        z = (obs - self.obs_mean) * self.normalizer_scale()
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
+
+    def normalizer_scale(self) -> np.ndarray:
+        """``1 / sqrt(var + epsilon)`` per entry (``VecNormalize.normalize_obs``'s factor; ones
+        without a normaliser): the derivative of the normalized observation while unclipped."""
+        if self.obs_mean is None:
+            return np.ones(self.obs_dim)
+        return 1.0 / np.sqrt(self.obs_var + self.epsilon)
+
+    def normalize_unclipped(self, obs: np.ndarray) -> np.ndarray:
+        """``(obs - mean) / sqrt(var + epsilon)`` in float64, before the clip to
+        ``+/-clip_obs`` (the first :attr:`obs_dim` entries; the observation itself without a
+        normaliser): an entry at or beyond ``clip_obs`` is one the network sees clipped."""
+        obs = np.asarray(obs, dtype=np.float64)[..., :self.obs_dim]
+        if self.obs_mean is None:
+            return obs
+        return (obs - self.obs_mean) * self.normalizer_scale()
 
     def torch_mean(self, obs_norm):
         """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""

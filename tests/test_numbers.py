@@ -546,3 +546,96 @@ def test_controllable_rank_is_relative_to_the_largest_singular_value():
     assert controllable_rank(Z, B, rel_tol=1e-5) == 1  # cut 10
     assert controllable_rank(np.diag([-1.0, -2.0, -3.0]), np.ones((3, 1))) == 3
     assert controllable_rank(np.diag([-1.0, -1.0, -3.0]), np.ones((3, 1))) == 2
+
+
+# ---------------------------------------------------------------------------- observation
+def test_each_observation_entry_by_hand():
+    """Nose east (psi = 90 deg), level, 6 m north, 8 m east and 4 m below a station at
+    (1, 2, -1): ahead 8 m, right -6 m (to port), down 4 m, scaled by 10 m. Body velocity
+    (2, 1, 0.5) m/s is the heading-frame velocity when level, scaled by 5 m/s. A wind of
+    3 m/s towards the east is (3, 0, 0) in the body: airspeed (-1, 1, 0.5), scaled by 5 m/s.
+    Rates (0.1, -0.05, 0.2) rad/s scaled by 0.5 rad/s; the previous action clipped to +/-1.
+    Then roll 0.3 and pitch -0.2 rad give their sines."""
+    from airship_gym.envs.observation import observe
+
+    x = np.zeros(12)
+    x[:3] = (7.0, 10.0, 3.0)
+    x[5] = math.pi / 2
+    x[6:9] = (2.0, 1.0, 0.5)
+    x[9:12] = (0.1, -0.05, 0.2)
+    prev = np.array([0.5, -0.5, 0.0, 0.25, 0.0, -3.0, 2.0])
+    obs = observe(x, station=(1.0, 2.0, -1.0), wind_ned=(0.0, 3.0, 0.0), prev_action=prev)
+    expected = [0.8, -0.6, 0.4, 0.4, 0.2, 0.1, 0.0, 0.0, 0.2, -0.1, 0.4, -0.2, 0.2, 0.1,
+                0.5, -0.5, 0.0, 0.25, 0.0, -1.0, 1.0]
+    np.testing.assert_allclose(obs, expected, atol=2e-7)  # float32
+    y = np.zeros(12)
+    y[3:5] = (0.3, -0.2)
+    obs = observe(y)
+    np.testing.assert_allclose(obs[6:8], (math.sin(0.3), math.sin(-0.2)), atol=1e-7)
+    np.testing.assert_array_equal(obs[:6], 0.0)
+
+
+def test_the_bare_sensors_add_no_noise_and_the_default_start_check_allows_90_deg():
+    """``SensorModel()`` is the bare model's: every standard deviation 0, so the default env
+    observes exactly :func:`observe` of its state. Without an env's envelope a reset state is
+    checked against roll and pitch of 90 deg: 89 deg passes, 91 deg is refused naming the
+    limit."""
+    from airship_gym.envs.avionics import SensorModel
+    from airship_gym.envs.observation import observe
+    from airship_gym.envs.sampling import check_options
+
+    bare = SensorModel()
+    assert all(getattr(bare, f) == 0.0 for f in ("position_horizontal", "position_vertical",
+                                                   "velocity", "attitude", "rates",
+                                                   "airspeed"))
+    env = StationKeepingEnv()
+    obs, _ = env.reset(seed=4, options={"wind_ned": (-2.0, 1.0, 0.0)})
+    for _ in range(20):
+        obs, *_ = env.step(np.zeros(7, dtype=np.float32))
+    np.testing.assert_array_equal(obs, observe(env.state, env.station, env.wind_ned,
+                                               env.prev_action))
+    config = EpisodeConfig()
+    ok = np.zeros(12)
+    ok[3] = math.radians(89.0)
+    check_options({"initial_state": ok}, config)
+    bad = ok.copy()
+    bad[4] = math.radians(91.0)
+    with pytest.raises(ValueError, match=r"max_angle_deg \(90 deg\)"):
+        check_options({"initial_state": bad}, config)
+
+
+def test_the_parameter_table_gives_degrees_to_a_millionth():
+    """``AirshipParams.table`` gives angles in degrees rounded to 1e-6: the AS800's fins at
+    45, 135, 225 and 315 deg and its vectoring limits of +/-90 deg exactly; a stall angle of
+    12.3456789 deg reads 12.345679."""
+    import airship_gym as ag
+
+    p = ag.AirshipParams.as800()
+    rows = {r[0]: r for r in p.table()}
+    assert rows["fin_angles"][1] == (45.0, 135.0, 225.0, 315.0)
+    assert rows["vectoring_min"][1] == -90.0 and rows["vectoring_max"][1] == 90.0
+    assert rows["fin_angles"][2] == "deg"
+    q = p.replace(fin_stall_angle=math.radians(12.3456789))
+    assert {r[0]: r for r in q.table()}["fin_stall_angle"][1] == 12.345679
+
+
+# ---------------------------------------------------------------------------- normalizer
+def test_the_policy_normalizer_by_hand():
+    """``(obs - mean) / sqrt(var + eps)`` with ``eps = 1e-8``: a zero variance divides by
+    1e-4 (1e-3 off the mean reads 10), a variance of 3e-8 by 2e-4 (reads 5), variance 4 by 2
+    ((3 - 1) / 2 = 1); the network sees it clipped to +/-clip_obs (here 8)."""
+    from stable_baselines3 import PPO
+
+    from agents.policies import PPOPolicy
+
+    model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu")
+    mean, var = np.zeros(21), np.ones(21)
+    var[0], var[1], var[2], mean[2] = 0.0, 3e-8, 4.0 - 1e-8, 1.0
+    pol = PPOPolicy(model, mean, var, clip_obs=8.0, epsilon=1e-8)
+    obs = np.zeros(21)
+    obs[:3] = (1e-3, 1e-3, 3.0)
+    z = pol.normalize_unclipped(obs)
+    np.testing.assert_allclose(z[:3], (10.0, 5.0, 1.0), rtol=1e-12)
+    np.testing.assert_allclose(pol.normalizer_scale()[:3], (1e4, 5e3, 0.5), rtol=1e-12)
+    np.testing.assert_allclose(pol.normalize(obs)[:3], (8.0, 5.0, 1.0), rtol=1e-6)
+    assert pol.normalize_unclipped(np.zeros(24)).shape == (21,)  # a v1 observation, cut

@@ -122,6 +122,29 @@ def test_one_step_from_the_stationary_distribution_keeps_its_covariance(dt):
         assert phi == pytest.approx(np.array([[e, 0.0], [r * e, e]]), abs=1e-13)
 
 
+def test_the_stationary_draw_has_the_stationary_covariance():
+    """``turbulence_init`` is linear in its five normals, ``s = M n``: its covariance is
+    ``M M^T`` exactly, and must be the stationary one, block-diagonal (u, v, w independent):
+    ``sigma_u^2`` for u and each block's ``P`` (the fixed point of ``Phi P Phi^T + Q``), whose
+    output variance ``C P C^T`` is that axis's ``sigma^2``."""
+    t = DrydenTurbulence((3.0, -1.0, 0.0), altitude=40.0, seed=0)
+    c = t.coefficients(0.1)
+    M = np.empty((TURB_STATES, TURB_NOISE))
+    for k in range(TURB_NOISE):
+        s, e = np.zeros(TURB_STATES), np.zeros(TURB_NOISE)
+        e[k] = 1.0
+        W.turbulence_init(s, c, e)
+        M[:, k] = s
+    expected = np.zeros((TURB_STATES, TURB_STATES))
+    expected[0, 0] = t.sigma[0] ** 2
+    for b, rows, axis in ((W.C_V, slice(1, 3), 1), (W.C_W, slice(3, 5), 2)):
+        phi, Q, P, C = _unpack_block(c, b)
+        assert np.max(np.abs(phi @ P @ phi.T + Q - P)) < 1e-12
+        assert C @ P @ C == pytest.approx(t.sigma[axis] ** 2, rel=1e-12)
+        expected[rows, rows] = P
+    np.testing.assert_allclose(M @ M.T, expected, rtol=1e-12, atol=1e-14)
+
+
 def test_welch_spectrum_matches_the_dryden_psd_at_two_steps(long_series):
     # Band: from 5 / (segment length) up to 0.2 of Nyquist, where the aliased tail of the
     # omega^-2 spectra adds at most about 3 %; 10 log-spaced bands, each averaging many bins.

@@ -446,7 +446,8 @@ class AirshipParams:
         return (self.m - self.m_B) / self.m_B
 
     def table(self) -> list[tuple[str, Any, str, str, str]]:
-        """Rows ``(field, value, unit, tag, note)`` of every input value (angles in deg)."""
+        """Rows ``(field, value, unit, tag, note)`` of every input value (angles in deg,
+        rounded to 1e-6 deg: the degrees of the data file read back without float noise)."""
         rows = []
         for f in dataclasses.fields(self):
             if not f.init or f.name in ("name", "provenance"):
