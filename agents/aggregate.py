@@ -129,6 +129,19 @@ def iqm(scores: np.ndarray) -> float:
 
 
 @contextlib.contextmanager
+def _seeded(seed: int):
+    """NumPy's global generator seeded with ``seed`` inside, restored after. rliable's
+    stratified bootstraps draw their resampling indices from it (``update_indices`` calls
+    ``np.random.choice``), so the ``random_state`` they are given does not fix them."""
+    state = np.random.get_state()  # noqa: NPY002
+    np.random.seed(int(seed))  # noqa: NPY002
+    try:
+        yield
+    finally:
+        np.random.set_state(state)  # noqa: NPY002
+
+
+@contextlib.contextmanager
 def _quiet():
     """rliable logs a line per estimate (the root logger) and arch warns of its own
     random_state argument."""
@@ -157,7 +170,7 @@ def interval_estimates(score_dict: Mapping[str, np.ndarray], reps: int = 10_000,
     def func(x):
         return np.array([metrics.aggregate_iqm(x), metrics.aggregate_mean(x)])
 
-    with _quiet():
+    with _quiet(), _seeded(seed):
         point, ci = rly.get_interval_estimates(
             {k: np.asarray(v, dtype=float) for k, v in score_dict.items()}, func,
             reps=int(reps), random_state=np.random.RandomState(seed))
@@ -188,7 +201,7 @@ def improvement_estimates(score_dict: Mapping[str, np.ndarray], pairs: Sequence[
         return []
     data = {f"{a} > {b}": [np.asarray(score_dict[a], float), np.asarray(score_dict[b], float)]
             for a, b in pairs}
-    with _quiet():
+    with _quiet(), _seeded(seed):
         point, ci = rly.get_interval_estimates(
             data, lambda x, y: np.array([probability_of_improvement(x, y)]), reps=int(reps),
             random_state=np.random.RandomState(seed))
@@ -209,8 +222,7 @@ def plot_performance_profiles(score_dict: Mapping[str, np.ndarray], path: str | 
     from rliable import plot_utils
 
     taus = np.linspace(0.0, 1.0, 101)
-    np.random.seed(seed)  # noqa: NPY002 - rliable's profile bootstrap draws from it
-    with _quiet():
+    with _quiet(), _seeded(seed):  # rliable's profile bootstrap draws from NumPy's global
         profiles, cis = rly.create_performance_profile(
             {k: np.asarray(v, float) for k, v in score_dict.items()}, taus, reps=int(reps))
     fig, ax = plt.subplots(figsize=(7, 4.2))

@@ -91,6 +91,24 @@ def test_stratified_intervals():
     assert poi == [{"x": "a", "y": "b", "probability": 1.0, "ci": [1.0, 1.0]}]
 
 
+def test_intervals_are_the_same_for_the_same_seed_and_leave_numpy_as_it_was():
+    """rliable resamples from NumPy's global generator whatever ``random_state`` it is given:
+    the estimates seed it for the call and restore it, so the same ``seed`` gives the same
+    intervals, another seed others, and the caller's random stream is untouched."""
+    spread = np.random.default_rng(1).uniform(0.5, 1.0, (5, 5))
+    np.random.seed(123)  # noqa: NPY002
+    before = np.random.get_state()[1].copy()  # noqa: NPY002
+    a = agg.interval_estimates({"s": spread}, reps=300, seed=0)
+    b = agg.interval_estimates({"s": spread}, reps=300, seed=0)
+    c = agg.interval_estimates({"s": spread}, reps=300, seed=1)
+    pa = agg.improvement_estimates({"x": spread, "y": spread[::-1] * 0.9}, [("x", "y")],
+                                   reps=300, seed=0)
+    pb = agg.improvement_estimates({"x": spread, "y": spread[::-1] * 0.9}, [("x", "y")],
+                                   reps=300, seed=0)
+    assert a == b and a != c and pa == pb
+    np.testing.assert_array_equal(np.random.get_state()[1], before)  # noqa: NPY002
+
+
 def _fake_trial(root: Path, name: str, seed: int, point: dict, bins: list[float],
                 windy_pass: bool) -> None:
     run = root / "tune" / name / "run"
