@@ -383,7 +383,7 @@ class PPOPolicy(Memoryless):
             obs = obs[..., :n]
         if self.obs_mean is None:
             return obs.astype(np.float32)
-        z = (obs - self.obs_mean) * self.normalizer_scale()
+        z = self.normalize_unclipped(obs)
         return np.clip(z, -self.clip_obs, self.clip_obs).astype(np.float32)
 
     def normalizer_scale(self) -> np.ndarray:
@@ -400,7 +400,8 @@ class PPOPolicy(Memoryless):
         obs = np.asarray(obs, dtype=np.float64)[..., :self.obs_dim]
         if self.obs_mean is None:
             return obs
-        return (obs - self.obs_mean) * self.normalizer_scale()
+        # divided, as VecNormalize.normalize_obs does (not times the reciprocal: the same bits)
+        return (obs - self.obs_mean) / np.sqrt(self.obs_var + self.epsilon)
 
     def torch_mean(self, obs_norm):
         """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""
