@@ -23,7 +23,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 __all__ = ["Policy", "PPOPolicy", "ConstantPolicy", "Memoryless", "PRETRAINED", "check_memory",
-           "load_policy"]
+           "load_policy", "observation_kwargs"]
 
 
 @runtime_checkable
@@ -104,6 +104,8 @@ PRETRAINED = {"pretrained": ("ppo_station_keeping", "ppo-pretrained")}
 #: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21)
 #: and ``v1`` (24, the integrator appended).
 POLICY_OBS_DIMS = (21, 24)
+#: Entries of the privileged block an asymmetric critic also sees (``privileged=True``).
+PRIVILEGED_DIM = 21
 
 
 def _training_env_kwargs(folder: Path, cfg_file: str = "config.yml") -> dict:
@@ -128,12 +130,12 @@ def _training_env_kwargs(folder: Path, cfg_file: str = "config.yml") -> dict:
     return dict(kwargs or {})
 
 
-def _expected_spaces(obs_dim: int):
+def _expected_spaces(obs_dim: int, privileged: bool = False):
     """The observation and action spaces of the station-keeping env with ``obs_dim``
-    observations."""
+    observations for the actor (and the privileged block after them, if ``privileged``)."""
     from airship_gym.envs import StationKeepingEnv
 
-    env = StationKeepingEnv(integrator=obs_dim == POLICY_OBS_DIMS[1])
+    env = StationKeepingEnv(integrator=obs_dim == POLICY_OBS_DIMS[1], privileged=privileged)
     return env.observation_space, env.action_space
 
 
@@ -157,13 +159,20 @@ def _check_model(model, path: Path) -> int:
     from gymnasium import spaces
 
     obs_space, act_space = model.observation_space, model.action_space
+    actor = getattr(getattr(model, "policy", None), "actor_dim", None)
+    privileged = actor is not None
+    sizes = tuple(n + PRIVILEGED_DIM for n in POLICY_OBS_DIMS) if privileged else \
+        POLICY_OBS_DIMS
     if not (isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1
-            and obs_space.shape[0] in POLICY_OBS_DIMS):
-        raise ValueError(f"{path}: the model's observation space is {obs_space}; a "
-                         f"station-keeping policy observes Box of shape (21,) (v0) or (24,) "
-                         "(v1, the integrator): this model was trained on another env")
+            and obs_space.shape[0] in sizes
+            and (not privileged or actor == obs_space.shape[0] - PRIVILEGED_DIM)):
+        raise ValueError(f"{path}: the model's observation space is {obs_space}"
+                         + (f" (its actor sees {actor})" if privileged else "")
+                         + "; a station-keeping policy observes Box of shape (21,) (v0) or "
+                         "(24,) (v1, the integrator), an asymmetric critic 21 more: this model "
+                         "was trained on another env")
     n = int(obs_space.shape[0])
-    want_obs, want_act = _expected_spaces(n)
+    want_obs, want_act = _expected_spaces(n - PRIVILEGED_DIM if privileged else n, privileged)
     if obs_space != want_obs:
         raise ValueError(f"{path}: the model's observation space {obs_space} differs from the "
                          f"station-keeping env's {want_obs} (bounds or dtype)")
@@ -240,7 +249,8 @@ class PPOPolicy(Memoryless):
         if vecnormalize is None or not getattr(vecnormalize, "norm_obs", False):
             return cls(model, name=name)
         rms = vecnormalize.obs_rms
-        return cls(model, rms.mean.copy(), rms.var.copy(), vecnormalize.clip_obs,
+        n = getattr(model.policy, "actor_dim", None)  # the actor's entries of an asymmetric one
+        return cls(model, rms.mean[:n].copy(), rms.var[:n].copy(), vecnormalize.clip_obs,
                    vecnormalize.epsilon, name=name)
 
     @classmethod
@@ -353,8 +363,8 @@ class PPOPolicy(Memoryless):
                              f"env observes {m}: build it with integrator=True (or use "
                              "StationKeeping-v1)")
         mine = self.model.observation_space
-        if not (np.array_equal(obs_space.low[:n], mine.low)
-                and np.array_equal(obs_space.high[:n], mine.high)):
+        if not (np.array_equal(obs_space.low[:n], mine.low[:n])
+                and np.array_equal(obs_space.high[:n], mine.high[:n])):
             raise ValueError(f"the env's first {n} observation bounds differ from this "
                              "policy's: another observation layout")
         if act_space != self.model.action_space:
@@ -364,8 +374,10 @@ class PPOPolicy(Memoryless):
     # ------------------------------------------------------------------ evaluation
     @property
     def obs_dim(self) -> int:
-        """Observation entries the policy was trained on (21 for v0, 24 with the integrator)."""
-        return int(self.model.observation_space.shape[0])
+        """Observation entries the policy acts on (21 for v0, 24 with the integrator; an
+        asymmetric critic's privileged block is not among them)."""
+        actor = getattr(self.model.policy, "actor_dim", None)
+        return int(self.model.observation_space.shape[0] if actor is None else actor)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The observation as the network sees it (float32).
@@ -432,6 +444,22 @@ class ConstantPolicy(Memoryless):
     def act(self, obs: np.ndarray) -> np.ndarray:
         obs = np.asarray(obs)
         return self.action.copy() if obs.ndim == 1 else np.tile(self.action, (len(obs), 1))
+
+
+def observation_kwargs(policy) -> dict:
+    """The env keyword arguments that shape what ``policy`` observes: ``integrator`` True (and
+    the ``integrator_zone`` of its training run, if it set one) for a policy that acts on more
+    than the ``v0`` entries, nothing for one that acts on them alone (the LQR, the LQI,
+    ``v0`` policies)."""
+    from airship_gym.envs.observation import OBS_DIM
+
+    if int(getattr(policy, "obs_dim", OBS_DIM)) <= OBS_DIM:
+        return {}
+    out = {"integrator": True}
+    trained = getattr(policy, "env_kwargs", None) or {}
+    if "integrator_zone" in trained:
+        out["integrator_zone"] = trained["integrator_zone"]
+    return out
 
 
 def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:

@@ -301,6 +301,18 @@ def _validate(hp: dict[str, Any]) -> None:
             raise ValueError(f"hyperparameter normalize.{key} must be a finite number > 0, "
                              f"got {v!r}")
     policy_class(hp.get("policy", "MlpPolicy"))
+    privileged = hp.get("env_kwargs", {}).get("privileged", None)
+    if hp.get("policy") == "AsymmetricMlpPolicy":
+        if privileged is not None and privileged is not True:
+            raise ValueError(f"policy AsymmetricMlpPolicy needs env_kwargs.privileged true (its "
+                             f"critic's noise-free observation), got {privileged!r}")
+        if "actor_dim" in hp.get("policy_kwargs", {}):
+            raise ValueError("policy_kwargs.actor_dim is set from the env (the entries before "
+                             "the privileged block); do not give it")
+    elif privileged:
+        raise ValueError("env_kwargs.privileged true appends the noise-free observation, which "
+                         "a policy must not see: it is for the critic of policy "
+                         "AsymmetricMlpPolicy")
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
@@ -334,16 +346,22 @@ def _schedule(value, name: str = "schedule"):
 
 
 #: Policies by name: SB3's own aliases pass through, ours are resolved here.
-POLICIES = ("MlpPolicy", "MirrorMlpPolicy")
+POLICIES = ("MlpPolicy", "MirrorMlpPolicy", "AsymmetricMlpPolicy")
 
 
 def policy_class(name: str):
-    """The ``policy`` hyperparameter: ``"MlpPolicy"`` (SB3's) or ``"MirrorMlpPolicy"``
-    (:class:`agents.symmetric.MirrorMlpPolicy`, mirror-symmetric)."""
+    """The ``policy`` hyperparameter: ``"MlpPolicy"`` (SB3's), ``"MirrorMlpPolicy"``
+    (:class:`agents.symmetric.MirrorMlpPolicy`, mirror-symmetric) or
+    ``"AsymmetricMlpPolicy"`` (:class:`agents.asymmetric.AsymmetricMlpPolicy`: the critic also
+    sees the noise-free observation, which the env then appends, ``privileged=True``)."""
     if name == "MirrorMlpPolicy":
         from .symmetric import MirrorMlpPolicy
 
         return MirrorMlpPolicy
+    if name == "AsymmetricMlpPolicy":
+        from .asymmetric import AsymmetricMlpPolicy
+
+        return AsymmetricMlpPolicy
     if name == "MlpPolicy":
         return name
     raise ValueError(f"policy must be one of {POLICIES}, got {name!r}")
@@ -355,9 +373,13 @@ def make_model(hp: dict[str, Any], venv, seed: int, **kwargs):
     (``tensorboard_log``, ``verbose``)."""
     from .smooth_ppo import SmoothPPO
 
+    pk = _policy_kwargs(hp)
+    if hp.get("policy") == "AsymmetricMlpPolicy":
+        from airship_gym.envs.kernels import N_PRIVILEGED
+
+        pk["actor_dim"] = int(venv.observation_space.shape[0]) - N_PRIVILEGED
     return SmoothPPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed,
-                     device="cpu", policy_kwargs=_policy_kwargs(hp), **_ppo_kwargs(hp),
-                     **kwargs)
+                     device="cpu", policy_kwargs=pk, **_ppo_kwargs(hp), **kwargs)
 
 
 def _check_keys(hp: dict[str, Any]) -> None:
@@ -411,6 +433,8 @@ def with_registered_env_kwargs(hp: dict[str, Any], env_id: str) -> dict[str, Any
     out = copy.deepcopy(hp)
     out["env_kwargs"] = {**copy.deepcopy(dict(spec.kwargs or {})),
                          **dict(hp.get("env_kwargs") or {})}
+    if out.get("policy") == "AsymmetricMlpPolicy":  # its critic's noise-free observation
+        out["env_kwargs"].setdefault("privileged", True)
     return out
 
 

@@ -15,7 +15,9 @@ model:
 * the normaliser statistics (observation mean, variance and count, return variance) of the
   shared entries; a new entry starts at mean 0 and variance 1 (the env already scales it to
   order one) with the source's count, so the statistics of the first rollouts do not blow a
-  rarely non-zero entry up to the clip bound.
+  rarely non-zero entry up to the clip bound. The privileged block of an asymmetric critic
+  (:mod:`agents.asymmetric`: the noise-free ``v0`` observation) starts at the statistics of
+  the source's ``v0`` entries, the same quantities.
 
 The optimizer starts afresh (Adam's moments of another task would mislead it), as do the
 learning-rate schedule and the timestep count: it is a new run, whose ``config.yml`` names its
@@ -29,6 +31,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from airship_gym.envs.observation import OBS_DIM
 
 __all__ = ["resolve_source", "warm_start"]
 
@@ -147,6 +151,11 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
     var = np.ones(n_new)
     mean[:n_src] = src_norm.obs_rms.mean
     var[:n_src] = src_norm.obs_rms.var
+    actor = getattr(model.policy, "actor_dim", None)
+    if actor is not None and n_src <= actor:  # the privileged block: the v0 entries, noise-free
+        k = min(n_new - actor, OBS_DIM)
+        mean[actor:actor + k] = src_norm.obs_rms.mean[:k]
+        var[actor:actor + k] = src_norm.obs_rms.var[:k]
     rms.mean, rms.var, rms.count = mean, var, float(src_norm.obs_rms.count)
     norm.ret_rms.mean = np.array(src_norm.ret_rms.mean, dtype=np.float64)
     norm.ret_rms.var = np.array(src_norm.ret_rms.var, dtype=np.float64)

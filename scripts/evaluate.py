@@ -11,9 +11,9 @@ Usage::
 
 A policy is ``pretrained`` (the shipped PPO agent), ``lqr``, ``lqi``, ``trim-hold`` or a run
 folder. ``--as-built`` flies the actuators (lags, rate limits) and sensors (noise) of the data
-file. Policies that observe the integrated position error get it (the env's ``integrator``);
-the others ignore the extra entries. Writes ``<out>/<tag>.json`` and ``<out>/<tag>.md`` and
-prints the markdown table.
+file. Policies that observe the integrated position error get it (the env's ``integrator``,
+with the ``integrator_zone`` of their training run), each policy in its own env. Writes
+``<out>/<tag>.json`` and ``<out>/<tag>.md`` and prints the markdown table.
 """
 
 from __future__ import annotations
@@ -23,9 +23,8 @@ import sys
 
 from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
 from agents.io import atomic_write_json, atomic_write_text
-from agents.policies import load_policy
+from agents.policies import load_policy, observation_kwargs
 from agents.suites import SUITES
-from airship_gym.envs.observation import OBS_DIM
 from airship_gym.envs.sampling import Envelope
 from airship_gym.util.validation import check_output_dir, check_real
 
@@ -77,13 +76,6 @@ def load_policies(ap: argparse.ArgumentParser, specs, wind_max: float) -> list:
     return out
 
 
-def _obs_dim(policy) -> int:
-    """Observation size a policy was trained on (a SB3 model's space; else the v0 size)."""
-    model = getattr(policy, "model", None)
-    space = getattr(model, "observation_space", None)
-    return int(space.shape[0]) if space is not None else OBS_DIM
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", default=None,
@@ -103,9 +95,7 @@ def main(argv=None) -> int:
     if args.as_built:
         kw.update(actuators=True, sensor_noise=True)
     policies = load_policies(ap, specs, args.wind_max)
-    if any(_obs_dim(p) > OBS_DIM for p in policies):
-        kw["integrator"] = True
-    reports = [evaluate_policy_on_suite(p, args.suite, env_kwargs=kw,
+    reports = [evaluate_policy_on_suite(p, args.suite, env_kwargs={**kw, **observation_kwargs(p)},
                                         progress=not args.no_progress) for p in policies]
     table = markdown_comparison(reports)
     tag = args.suite if args.formulation == "kirchhoff" and "params" not in kw else (

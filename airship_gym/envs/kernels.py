@@ -26,7 +26,8 @@ max distance | max roll/pitch | dt | RK4 substeps | formulation | aero mode | ob
 scales (24) | actuators on | command delay on | sensor noise on | integrator on | integrator
 clamp (m s) | integrator scale (m s) | integrator error clamp (m) | integrator zone (m) |
 actuator lags (7) and
-rates (7) | noise standard deviations (14).
+rates (7) | noise standard deviations (14) | offset of the privileged block in the observation
+(0: none).
 
 With the turbulence, the actuators, the delay, the noise and the integrator off (``v0`` on its
 defaults), the step is the bare model's, to the last bit.
@@ -58,8 +59,10 @@ from .rewards import N_TERMS, reward_terms_into
 
 #: Entries of the integrated position error in the observation (``v1``).
 N_INTEGRATOR = 3
-#: Largest observation: the ``v0`` entries and the integrator.
+#: Largest observation before the privileged block: the ``v0`` entries and the integrator.
 MAX_OBS_DIM = OBS_DIM + N_INTEGRATOR
+#: Entries of the privileged block (``privileged=True``): the noise-free ``v0`` observation.
+N_PRIVILEGED = OBS_DIM
 
 # E row
 E_X = 0
@@ -103,7 +106,8 @@ C_INT_ZONE = C_INT_ERR + 1
 C_TAU = C_INT_ZONE + 1
 C_RATE = C_TAU + 7
 C_NOISE_SD = C_RATE + 7
-C_SIZE = C_NOISE_SD + N_NOISE
+C_PRIV = C_NOISE_SD + N_NOISE
+C_SIZE = C_PRIV + 1
 #: Shape of the scratch array of :func:`step_core`: rows 0-4 RK4, 5 next state, 6 clipped
 #: action, 7 physical command, 8 applied (actuator-mean) action, 9 turbulence normals and a
 #: wind vector, 10-11 sensor normals, 12 scratch of the action map.
@@ -147,13 +151,18 @@ def wind_of_time(E, out):
 
 @njit(cache=True, nogil=True)
 def measure_into(E, C, R, work, obs):
-    """The observation of row ``E`` into ``obs``: the bare observation of the state, then (when
-    on) the sensor noise and the integrated position error. Updates nothing but ``obs`` and
-    the generator ``R`` (which draws the noise)."""
+    """The observation of row ``E`` into ``obs``: the bare observation of the state, its copy
+    into the privileged block (when on), then (when on) the sensor noise and the integrated
+    position error. Updates nothing but ``obs`` and the generator ``R`` (which draws the
+    noise)."""
     x = E[E_X:E_X + 12]
     station = E[E_STATION:E_STATION + 3]
     scales = C[C_SCALES:C_SCALES + MAX_OBS_DIM]
     observe_into(x, station, E[E_WIND:E_WIND + 3], E[E_PREV:E_PREV + 7], scales, obs)
+    if C[C_PRIV] != 0.0:  # the privileged block: the bare observation, before any noise
+        off = int(C[C_PRIV])
+        for k in range(OBS_DIM):
+            obs[off + k] = obs[k]
     noisy = C[C_NOISE_ON] != 0.0
     if not (noisy or C[C_INT_ON] != 0.0):
         return

@@ -42,7 +42,7 @@ from .sampling import (
 )
 
 __all__ = ["StationKeepingEnv", "INFO_KEYS", "INTEGRATOR_CLAMP", "INTEGRATOR_ERROR_CLAMP",
-           "INTEGRATOR_SCALE", "INTEGRATOR_NAMES", "INTEGRATOR_ZONE"]
+           "INTEGRATOR_SCALE", "INTEGRATOR_NAMES", "INTEGRATOR_ZONE", "PRIVILEGED_PREFIX"]
 
 #: Anti-windup: each NED component of the integrated position error is clamped to this, m s.
 INTEGRATOR_CLAMP = 30.0
@@ -60,6 +60,8 @@ _EVERYWHERE = 1e12
 INTEGRATOR_SCALE = 10.0
 #: Names of the integrator entries of the ``v1`` observation.
 INTEGRATOR_NAMES = ("int_forward", "int_right", "int_down")
+#: Prefix of the names of the privileged block's entries (``privileged=True``).
+PRIVILEGED_PREFIX = "true_"
 
 _REWARD_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
 #: Keys of the ``info`` of :meth:`StationKeepingEnv.step` (``reset`` gives the first four).
@@ -72,9 +74,11 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
                     scales: np.ndarray, actuators: ActuatorModel | None = None,
                     sensors: SensorModel | None = None, command_delay: bool = False,
                     integrator: bool = False,
-                    integrator_zone: float | None = INTEGRATOR_ZONE) -> np.ndarray:
+                    integrator_zone: float | None = INTEGRATOR_ZONE,
+                    privileged: bool = False) -> np.ndarray:
     """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`);
-    ``integrator_zone`` None integrates everywhere."""
+    ``integrator_zone`` None integrates everywhere; ``privileged`` appends the noise-free
+    observation after the others (``scales`` then lists the entries before it)."""
     C = np.zeros(K.C_SIZE)
     C[K.C_LOW:K.C_LOW + 7] = model.action_low
     C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
@@ -101,6 +105,7 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
     C[K.C_INT_SCALE] = INTEGRATOR_SCALE
     C[K.C_INT_ERR] = INTEGRATOR_ERROR_CLAMP
     C[K.C_INT_ZONE] = _EVERYWHERE if integrator_zone is None else integrator_zone
+    C[K.C_PRIV] = float(OBS_DIM + (K.N_INTEGRATOR if integrator else 0)) if privileged else 0.0
     C.setflags(write=False)
     return C
 
@@ -181,6 +186,12 @@ class StationKeepingEnv(gym.Env):
     position. With ``sensor_noise`` the position, velocity, attitude, rates and air data carry
     white noise (:class:`airship_gym.envs.avionics.SensorModel`; the integrator integrates the
     measured position).
+
+    With ``privileged=True`` the noise-free observation follows: entries ``n .. n + 20``
+    (``n`` = 21, or 24 with the integrator; names ``true_<name>``) are entries 0-20 as they
+    would be without sensor noise. They are for a critic in training (an asymmetric
+    actor-critic, :mod:`agents.asymmetric`), not for a policy: a policy acts on the first
+    ``actor_obs_dim`` entries alone.
 
     ## Rewards
 
@@ -272,6 +283,7 @@ class StationKeepingEnv(gym.Env):
     | `command_delay`     | False         | apply each command one step late               |
     | `integrator`        | False         | observe the integrated position error          |
     | `integrator_zone`   | 5.0           | m; the integrator holds beyond it; None: never |
+    | `privileged`        | False         | append the noise-free observation (critics)    |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -315,6 +327,7 @@ class StationKeepingEnv(gym.Env):
                  actuators=None, sensor_noise=None, command_delay: bool = False,
                  integrator: bool = False, parameter_ranges=None,
                  integrator_zone: float | None = INTEGRATOR_ZONE,
+                 privileged: bool = False,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -335,6 +348,7 @@ class StationKeepingEnv(gym.Env):
         randomize = check_bool(randomize, "randomize")
         self.command_delay = check_bool(command_delay, "command_delay")
         self.integrator = check_bool(integrator, "integrator")
+        self.privileged = check_bool(privileged, "privileged")
         self.integrator_zone = (None if integrator_zone is None else
                                 check_real(integrator_zone, "integrator_zone", low=0.0,
                                            low_open=True))
@@ -392,20 +406,30 @@ class StationKeepingEnv(gym.Env):
         self.station = np.zeros(3)
         self.station.setflags(write=False)
         n_obs = OBS_DIM + (K.N_INTEGRATOR if self.integrator else 0)
+        #: Entries a policy acts on (the privileged block, when on, follows them).
+        self.actor_obs_dim = n_obs
+        scales = np.concatenate([DEFAULT_SCALES, [INTEGRATOR_SCALE] * K.N_INTEGRATOR])[:n_obs]
+        names = OBS_NAMES + (INTEGRATOR_NAMES if self.integrator else ())
+        high = np.concatenate([OBS_HIGH, [10.0] * K.N_INTEGRATOR])[:n_obs]
+        if self.privileged:
+            n_obs += K.N_PRIVILEGED
+            scales = np.concatenate([scales, DEFAULT_SCALES])
+            names = names + tuple(PRIVILEGED_PREFIX + n for n in OBS_NAMES)
+            high = np.concatenate([high, OBS_HIGH])
         self.obs_dim = n_obs
-        self.obs_scales = np.concatenate([DEFAULT_SCALES, [INTEGRATOR_SCALE] * K.N_INTEGRATOR]
-                                         )[:n_obs]
+        self.obs_scales = scales
         self.obs_scales.setflags(write=False)
-        self.obs_names = OBS_NAMES + (INTEGRATOR_NAMES if self.integrator else ())
+        self.obs_names = names
         self.action_names = ACTION_NAMES
-        high = np.concatenate([OBS_HIGH, [10.0] * K.N_INTEGRATOR])[:n_obs].astype(np.float32)
+        high = high.astype(np.float32)
         self.observation_space = spaces.Box(-high, high, dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, (N_ACTIONS,), dtype=np.float32)
 
         self._C = build_constants(self.model, self.reward_weights, self.radius,
-                                  self.max_distance, self.max_angle, self.dt, self.obs_scales,
+                                  self.max_distance, self.max_angle, self.dt,
+                                  self.obs_scales[:self.actor_obs_dim],
                                   self.actuators, self.sensor_noise, self.command_delay,
-                                  self.integrator, self.integrator_zone)
+                                  self.integrator, self.integrator_zone, self.privileged)
         self._E = np.zeros(K.E_SIZE)
         self._R = np.zeros(1, dtype=np.uint64)
         self._work = np.zeros(K.WORK_SHAPE)
