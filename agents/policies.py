@@ -99,8 +99,11 @@ class Memoryless:
 
 
 #: Names :func:`load_policy` resolves to a shipped PPO policy: name -> (folder under
-#: ``agents/pretrained``, the policy's name in reports).
-PRETRAINED = {"pretrained": ("ppo_station_keeping", "ppo-pretrained")}
+#: ``agents/pretrained``, the policy's name in reports). ``"pretrained"`` is the nominal
+#: policy (``v0``, trained on the bare model); ``"robust"`` the robust one (``v1``: trained on
+#: drawn airships in turbulence and gusts with the actuators as built, docs/agents.md).
+PRETRAINED = {"pretrained": ("ppo_station_keeping", "ppo-pretrained"),
+              "robust": ("ppo_robust", "ppo-robust")}
 #: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21)
 #: and ``v1`` (24, the integrator appended).
 POLICY_OBS_DIMS = (21, 24)
@@ -464,7 +467,8 @@ def observation_kwargs(policy) -> dict:
 
 def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     """A policy from a short spec: ``"lqr"``, ``"lqi"`` (the LQR with integral action),
-    ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"``: the shipped PPO policy)
+    ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"``: the shipped nominal PPO
+    policy; ``"robust"``: the shipped robust one)
     a path to a run folder holding ``model.zip`` and ``vecnormalize.pkl`` or to an rl-zoo3
     run folder, or the path of a model ``.zip`` in one of them (an rl-zoo3 run's
     ``best_model.zip``), or of a training checkpoint (``<run>/checkpoints/ckpt_<T>.zip``, with

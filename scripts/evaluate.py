@@ -6,14 +6,15 @@ Usage::
     python scripts/evaluate.py --policy runs/ppo --suite full --out results/eval_full
     python scripts/evaluate.py --policy pretrained --formulation paper       # model mismatch
     python scripts/evaluate.py --policy pretrained --heaviness 0.1 --a-z-scale 1.1
-    python scripts/evaluate.py --suite mismatch --as-built        # robustness suites
+    python scripts/evaluate.py --policy robust --policy pretrained --suite mismatch --as-built
     python scripts/evaluate.py --suite turbulence --as-built
 
-A policy is ``pretrained`` (the shipped PPO agent), ``lqr``, ``lqi``, ``trim-hold`` or a run
-folder. ``--as-built`` flies the actuators (lags, rate limits) and sensors (noise) of the data
-file. Policies that observe the integrated position error get it (the env's ``integrator``,
-with the ``integrator_zone`` of their training run), each policy in its own env. Writes
-``<out>/<tag>.json`` and ``<out>/<tag>.md`` and prints the markdown table.
+A policy is ``pretrained`` (the shipped nominal PPO agent), ``robust`` (the shipped robust
+one), ``lqr``, ``lqi``, ``trim-hold`` or a run folder. ``--as-built`` flies the actuators
+(lags, rate limits) and sensors (noise) of the data file. Policies that observe the integrated
+position error get it (the env's ``integrator``, with the ``integrator_zone`` of their training
+run), each policy in its own env. Writes ``<out>/<tag>.json`` and ``<out>/<tag>.md`` and prints
+the markdown table.
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def load_policies(ap: argparse.ArgumentParser, specs, wind_max: float) -> list:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", default=None,
-                    help="pretrained | lqr | lqi | trim-hold | run folder (repeatable)")
+                    help="pretrained | robust | lqr | lqi | trim-hold | run folder (repeatable)")
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--formulation", default="kirchhoff", choices=["kirchhoff", "paper"])
     ap.add_argument("--heaviness", type=float, default=0.0, help="(m - m_B) / m_B of the airship")

@@ -85,3 +85,60 @@ def test_shipped_report_matches_a_fresh_evaluation(policy):
                                atol=0.01)
     np.testing.assert_allclose(r["summary"]["rms_horizontal"], ppo["summary"]["rms_horizontal"],
                                rtol=0.02)
+
+
+ROBUST = Path(str(resources.files("agents").joinpath("pretrained/ppo_robust")))
+CORNERS = ("heavy_az+", "heavy_az-", "light_az+", "light_az-")
+
+
+@pytest.fixture(scope="module")
+def robust():
+    return load_policy("robust")
+
+
+def test_shipped_robust_folder_is_complete_and_acts_on_the_v1_observation(robust):
+    from agents.policies import observation_kwargs
+
+    for name in ("model.zip", "vecnormalize.pkl", "config.yml", "metrics.json",
+                 "evaluation_small_as_built.json", "evaluation_mismatch_as_built.json",
+                 "evaluation_turbulence_as_built.json"):
+        assert (ROBUST / name).is_file(), name
+    assert robust.obs_dim == 24 and robust.name == "ppo-robust"
+    assert observation_kwargs(robust) == {"integrator": True}
+    assert robust.env_kwargs["randomize"] is True and robust.env_kwargs["actuators"] is True
+
+
+def _shipped(suite: str) -> dict:
+    reports = json.loads((ROBUST / f"evaluation_{suite}_as_built.json").read_text())
+    return next(r for r in reports if r["policy"] == "ppo-robust")
+
+
+def test_shipped_robust_report_matches_a_fresh_evaluation_as_built(robust):
+    """The committed `small` table (actuators and sensors as built) is what the committed
+    robust policy scores, bin by bin."""
+    shipped = _shipped("small")
+    r = evaluate_policy_on_suite(robust, "small", progress=False, envelope=shipped["envelope"],
+                                 env_kwargs=shipped["env_kwargs"])
+    np.testing.assert_allclose(r["summary"]["twr5_after30"],
+                               shipped["summary"]["twr5_after30"], atol=0.01)
+    for got, want in zip(r["by_wind_bin"], shipped["by_wind_bin"]):
+        np.testing.assert_allclose(got["twr5_after30"], want["twr5_after30"], atol=0.02)
+
+
+def test_shipped_robust_corners_match_the_committed_mismatch_report(robust):
+    """The four 10 % heaviness / a_z corners of the committed mismatch table, re-run: the same
+    scores (to 0.02) and the same terminations."""
+    from agents.eval_lib import run_episodes, summarize
+    from agents.suites import make_suite
+
+    shipped = _shipped("mismatch")
+    by_airship = shipped["by_airship"]
+    by_airship = by_airship if isinstance(by_airship, dict) else {
+        b["airship"]: b for b in by_airship}
+    specs = [s for s in make_suite("mismatch") if s.airship in CORNERS]
+    eps = run_episodes(robust, specs, env_kwargs=shipped["env_kwargs"])["episodes"]
+    for name in CORNERS:
+        s = summarize([e for e in eps if e["airship"] == name])
+        np.testing.assert_allclose(s["twr5_after30"], by_airship[name]["twr5_after30"],
+                                   atol=0.02, err_msg=name)
+        assert s["termination_rate"] == by_airship[name]["termination_rate"], name
