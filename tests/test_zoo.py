@@ -144,7 +144,9 @@ def test_rl_zoo3_and_train_lib_read_the_same_configuration(tmp_path):
         assert (cb.smoothness_coef, cb.smoothness_sigma, cb.smoothness_epochs) == (1.0, 0.05, 1)
         # the environment: gym.make applies the registered kwargs under rl-zoo3's env_kwargs
         assert {**gym.spec(env_id).kwargs, **em.env_kwargs} == hp["env_kwargs"]
-        assert hp["env_kwargs"] == ({} if env_id == ENV_ID else ROBUST_DEFAULTS)
+        # (v1 trains without the sensor noise: ppo.yml's v1 block)
+        assert hp["env_kwargs"] == ({} if env_id == ENV_ID
+                                    else {**ROBUST_DEFAULTS, "sensor_noise": None})
 
         # the models themselves, both from seed 0
         zoo_env = em.create_envs(em.n_envs, no_log=True)
@@ -191,8 +193,10 @@ def test_train_lib_reads_rl_zoo3_spelling_as_its_own():
       log_std_init: -1.5
     env_kwargs: {}
     """)
-    for env_id in (ENV_ID, ROBUST_ENV_ID):
-        assert load_hyperparams(env_id=env_id) == legacy
+    assert load_hyperparams(env_id=ENV_ID) == legacy
+    # v1: the same, trained without the sensor noise
+    assert load_hyperparams(env_id=ROBUST_ENV_ID) == {**legacy,
+                                                      "env_kwargs": {"sensor_noise": None}}
     zoo = {"policy_kwargs": "dict(net_arch=[64, dict(vf=[32])], activation_fn=th.nn.ReLU, "
                             "ortho_init=False, log_std_init=-2)",
            "normalize": "{'norm_obs': True, 'norm_reward': False, 'gamma': 0.98}",

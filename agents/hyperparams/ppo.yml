@@ -54,9 +54,12 @@ airship_gym/StationKeeping-v0: &station_keeping
 # The robust task (integrator observed; airship drawn from its uncertainty; handbook
 # turbulence, gusts, actuators and sensors as built: the env's registered defaults, merged
 # into env_kwargs by scripts/train.py --env-id airship_gym/StationKeeping-v1, and applied by
-# gym.make under rl-zoo3). Same hyperparameters as v0; docs/agents.md, "The robust policy",
-# has the runs behind it. To change one here, give the key below the merge: it replaces v0's
-# value (whole: a new policy_kwargs string or callback list replaces v0's entirely).
+# gym.make under rl-zoo3), trained without the sensor noise (sensor_noise: null; evaluate with
+# it, scripts/evaluate.py --as-built): with the noise on in training PPO loses the precision
+# it has (docs/agents.md, "Sensor noise in training"). Same hyperparameters as v0. To change
+# one here, give the key below the merge: it replaces v0's value (whole: a new policy_kwargs
+# string or callback list replaces v0's entirely).
 airship_gym/StationKeeping-v1:
   <<: *station_keeping
-  env_kwargs: {}
+  env_kwargs:
+    sensor_noise: null
