@@ -37,7 +37,9 @@ from .io import atomic_write_json, atomic_write_text
 
 __all__ = ["load_trials", "config_label", "group_trials", "score_matrix", "iqm",
            "interval_estimates", "probability_of_improvement", "improvement_estimates",
-           "plot_performance_profiles", "aggregate", "markdown", "write_report"]
+           "plot_performance_profiles", "aggregate", "markdown", "write_report",
+           "SUITE_TASKS", "suite_scores", "suite_report", "suite_markdown",
+           "write_suite_report"]
 
 #: The score of the report: TWR5 after 30 s on the final suite.
 METRIC = "twr5_after30"
@@ -337,4 +339,129 @@ def write_report(directory: str | Path, reps: int = 10_000, seed: int = 0) -> di
     text = markdown(report)
     atomic_write_json(directory / "report.json", report)
     atomic_write_text(directory / "report.md", text)
+    return {**report, "markdown": text}
+
+
+#: The tasks of each suite's score matrix in :func:`suite_report`: the report's key and the
+#: label of a task.
+SUITE_TASKS = {"small": ("by_wind_bin", "wind bins"), "mismatch": ("by_airship", "airships"),
+               "turbulence": ("by_wind_bin", "wind bins")}
+
+
+def _policy_report(path: Path) -> dict:
+    """The first policy's report of an evaluation JSON of ``scripts/evaluate.py``."""
+    data = json.loads(path.read_text())
+    r = data[0] if isinstance(data, list) else data
+    if not isinstance(r, dict) or "summary" not in r:
+        raise ValueError(f"{path}: not an evaluation report of scripts/evaluate.py")
+    return r
+
+
+def suite_scores(directory: str | Path, suite: str, metric: str = METRIC
+                 ) -> dict[str, tuple[list[int], np.ndarray, list[str]]]:
+    """Score matrices of the evaluation reports under ``directory``:
+    ``<directory>/<configuration>/seed<k>/<suite>_as_built.json`` (or ``<suite>.json``), one
+    per trained seed, as ``scripts/evaluate.py`` writes them (the first policy of each file).
+
+    Returns ``{configuration: (seeds, scores (seeds, tasks), task names)}``, the tasks those of
+    :data:`SUITE_TASKS` (wind bins; the airships of ``mismatch``). Configurations without a
+    report of ``suite`` are left out.
+
+    Raises
+    ------
+    ValueError
+        For an unknown suite, or seeds of one configuration evaluated on other tasks.
+    """
+    if suite not in SUITE_TASKS:
+        raise ValueError(f"suite must be one of {sorted(SUITE_TASKS)}, got {suite!r}")
+    key = SUITE_TASKS[suite][0]
+    out = {}
+    for cfg in sorted(p for p in Path(directory).iterdir() if p.is_dir()):
+        seeds, rows, names = [], [], None
+        for run in sorted(cfg.glob("seed*"), key=lambda p: p.name):
+            files = [run / f"{suite}_as_built.json", run / f"{suite}.json"]
+            path = next((f for f in files if f.is_file()), None)
+            if path is None or not run.name[4:].isdigit():
+                continue
+            r = _policy_report(path)
+            tasks = r[key]
+            if isinstance(tasks, dict):
+                these, row = list(tasks), [tasks[k][metric] for k in tasks]
+            else:
+                these = [f"{b['wind_low']:g}-{b['wind_high']:g} m/s" for b in tasks]
+                row = [b[metric] for b in tasks]
+            if names is not None and these != names:
+                raise ValueError(f"{path}: other {SUITE_TASKS[suite][1]} than the seeds before")
+            names = these
+            seeds.append(int(run.name[4:]))
+            rows.append(row)
+        if rows:
+            out[cfg.name] = (seeds, np.array(rows, dtype=float), names)
+    return out
+
+
+def suite_report(directory: str | Path, suites=("small", "mismatch", "turbulence"),
+                 reps: int = 10_000, seed: int = 0) -> dict[str, Any]:
+    """IQM and mean with 95 % stratified bootstrap intervals per configuration and suite, the
+    tasks of :data:`SUITE_TASKS`, from the evaluation reports :func:`suite_scores` reads; and
+    the probability of improvement between every two configurations of a suite."""
+    out: dict[str, Any] = {"metric": METRIC, "reps": int(reps), "seed": int(seed),
+                           "suites": {}}
+    for suite in suites:
+        data = suite_scores(directory, suite)
+        if not data:
+            continue
+        scores = {k: v[1] for k, v in data.items()}
+        if len({m.shape[1] for m in scores.values()}) != 1:
+            raise ValueError(f"{suite}: configurations evaluated on other tasks")
+        est = interval_estimates(scores, reps=reps, seed=seed)
+        names = list(scores)
+        pairs = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]]
+        out["suites"][suite] = {
+            "tasks": SUITE_TASKS[suite][1],
+            "configurations": [{
+                "name": k, "seeds": data[k][0], "iqm": est[k]["iqm"], "mean": est[k]["mean"],
+                "per_seed": [float(x) for x in scores[k].mean(axis=1)],
+                "worst_task": [float(scores[k].mean(axis=0).min()),
+                               data[k][2][int(np.argmin(scores[k].mean(axis=0)))]]}
+                for k in names],
+            "improvement": improvement_estimates(scores, pairs, reps=reps, seed=seed)}
+    if not out["suites"]:
+        raise ValueError(f"no evaluation reports under {directory} "
+                         "(<configuration>/seed<k>/<suite>_as_built.json)")
+    return out
+
+
+def suite_markdown(report: Mapping[str, Any]) -> str:
+    """:func:`suite_report` as markdown tables."""
+    lines = [f"TWR5 after 30 s per configuration and suite: IQM and mean over seeds and tasks "
+             f"with 95 % stratified bootstrap intervals ({report['reps']} resamples).", ""]
+    for suite, r in report["suites"].items():
+        lines += [f"`{suite}` (tasks: its {r['tasks']}):", "",
+                  "| configuration | seeds | IQM [95 % CI] | mean [95 % CI] | per seed | "
+                  "worst task (mean over seeds) |", "|---|---|---|---|---|---|"]
+        for c in r["configurations"]:
+            lines.append(
+                f"| {c['name']} | {', '.join(map(str, c['seeds']))} | {_f(c['iqm'][0])} "
+                f"[{_f(c['iqm'][1])}, {_f(c['iqm'][2])}] | {_f(c['mean'][0])} "
+                f"[{_f(c['mean'][1])}, {_f(c['mean'][2])}] | "
+                + " / ".join(_f(v) for v in c["per_seed"])
+                + f" | {_f(c['worst_task'][0])} ({c['worst_task'][1]}) |")
+        for p in r["improvement"]:
+            lines.append("")
+            lines.append(f"P({p['x']} > {p['y']}) = {_f(p['probability'])} "
+                         f"[{_f(p['ci'][0])}, {_f(p['ci'][1])}]")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_suite_report(directory: str | Path, reps: int = 10_000, seed: int = 0
+                       ) -> dict[str, Any]:
+    """Rebuild ``report_suites.json`` and ``report_suites.md`` of a folder of evaluation
+    reports (:func:`suite_scores`); returns the report (with its ``markdown``)."""
+    directory = Path(directory)
+    report = suite_report(directory, reps=reps, seed=seed)
+    text = suite_markdown(report)
+    atomic_write_json(directory / "report_suites.json", report)
+    atomic_write_text(directory / "report_suites.md", text)
     return {**report, "markdown": text}

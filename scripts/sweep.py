@@ -6,12 +6,17 @@ Usage::
     python scripts/sweep.py run agents/sweeps/smoothness.yml --out sweeps/smoothness --resume
     python scripts/sweep.py run SWEEP.yml --out DIR --address ray://head:10001   # a cluster
     python scripts/sweep.py report sweeps/smoothness
+    python scripts/sweep.py suites docs/studies/robust
 
 ``run`` checks the whole sweep file first (docs/sweeps.md has its format), starts a local Ray
 on this machine (or joins ``--address`` / ``RAY_ADDRESS``), trains every trial into its own run
 folder under ``DIR/tune/`` and writes the report; ``--resume`` restores the experiment of
 ``DIR`` after its driver stopped. ``report`` rebuilds ``DIR/report.json``, ``DIR/report.md``
-and ``DIR/performance_profile.png`` from the trials' ``results.json`` files alone.
+and ``DIR/performance_profile.png`` from the trials' ``results.json`` files alone. ``suites``
+aggregates evaluation reports of trained seeds (``scripts/evaluate.py``'s JSON, laid out as
+``DIR/<configuration>/seed<k>/<suite>_as_built.json``) into ``DIR/report_suites.json`` and
+``.md``: per configuration and suite the IQM and mean with their intervals, the wind bins (the
+airships of ``mismatch``) as the tasks.
 """
 
 from __future__ import annotations
@@ -40,13 +45,27 @@ def main(argv=None) -> int:
     rep.add_argument("dir", help="the sweep folder")
     rep.add_argument("--reps", type=int, default=10_000,
                      help="bootstrap resamples of the intervals")
+    sui = sub.add_parser("suites", help="aggregate evaluation reports across seeds: "
+                         "DIR/<configuration>/seed<k>/<suite>_as_built.json")
+    sui.add_argument("dir", help="the folder of configurations")
+    sui.add_argument("--reps", type=int, default=10_000,
+                     help="bootstrap resamples of the intervals")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
 
-    from agents.aggregate import write_report
+    from agents.aggregate import write_report, write_suite_report
 
     if args.reps < 100:
         ap.error(f"--reps must be at least 100, got {args.reps}")
+    if args.command == "suites":
+        if not Path(args.dir).is_dir():
+            ap.error(f"suites: {args.dir} is not a folder")
+        try:
+            report = write_suite_report(args.dir, reps=args.reps)
+        except ValueError as e:
+            ap.error(f"suites: {e}")
+        print(report["markdown"])
+        return 0
     if args.command == "report":
         if not Path(args.dir).is_dir():
             ap.error(f"report: {args.dir} is not a folder")

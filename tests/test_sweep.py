@@ -124,6 +124,53 @@ def _fake_trial(root: Path, name: str, seed: int, point: dict, bins: list[float]
     (run / "results.json").write_text(json.dumps(results))
 
 
+def _eval_file(path: Path, policy: str, bins=None, airships=None) -> None:
+    """An evaluation report in scripts/evaluate.py's layout (one policy)."""
+    r = {"policy": policy, "suite": "x", "summary": {"twr5_after30": 0.0}}
+    if bins is not None:
+        r["by_wind_bin"] = [{"wind_low": float(i), "wind_high": float(i + 1),
+                             "twr5_after30": v} for i, v in enumerate(bins)]
+    if airships is not None:
+        r["by_airship"] = {k: {"twr5_after30": v} for k, v in airships.items()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps([r]))
+
+
+def test_suite_report_across_seeds_by_hand(tmp_path):
+    """Per configuration and suite: the IQM of the seeds-by-tasks matrix (the trimmed mean of
+    the middle half), its mean, the per-seed means, the task worst on average, and P(X > Y)
+    = 1 where every run of X beats every run of Y on every task."""
+    a = {1: [0.2, 0.4, 0.6, 0.8], 2: [0.3, 0.5, 0.7, 0.9]}
+    b = {1: [0.1, 0.1, 0.1, 0.1], 3: [0.0, 0.0, 0.0, 0.1]}
+    for cfg, seeds in (("a", a), ("b", b)):
+        for k, row in seeds.items():
+            _eval_file(tmp_path / cfg / f"seed{k}" / "small_as_built.json", cfg, bins=row)
+            _eval_file(tmp_path / cfg / f"seed{k}" / "mismatch_as_built.json", cfg,
+                       airships={"heavy": row[0], "light": row[3]})
+    (tmp_path / "a" / "notes").mkdir()  # not a seed folder: ignored
+    rep = agg.write_suite_report(tmp_path, reps=500)
+    small = {c["name"]: c for c in rep["suites"]["small"]["configurations"]}
+    # a's 8 scores sorted: 0.2 0.3 0.4 0.5 0.6 0.7 0.8 0.9; the middle half 0.4-0.7
+    assert small["a"]["iqm"][0] == pytest.approx(0.55)
+    assert small["a"]["mean"][0] == pytest.approx(0.55)
+    assert small["a"]["per_seed"] == pytest.approx([0.5, 0.6])
+    assert small["a"]["seeds"] == [1, 2] and small["b"]["seeds"] == [1, 3]
+    assert small["a"]["worst_task"] == [pytest.approx(0.25), "0-1 m/s"]
+    assert small["a"]["iqm"][1] <= 0.55 <= small["a"]["iqm"][2]
+    (imp,) = rep["suites"]["small"]["improvement"]
+    assert (imp["x"], imp["y"], imp["probability"]) == ("a", "b", 1.0)
+    mism = {c["name"]: c for c in rep["suites"]["mismatch"]["configurations"]}
+    assert mism["b"]["worst_task"] == [pytest.approx(0.05), "heavy"]
+    assert "turbulence" not in rep["suites"]
+    assert (tmp_path / "report_suites.md").read_text().startswith("TWR5 after 30 s")
+    assert json.loads((tmp_path / "report_suites.json").read_text())["reps"] == 500
+    _eval_file(tmp_path / "b" / "seed4" / "small_as_built.json", "b", bins=[0.1, 0.2, 0.3])
+    with pytest.raises(ValueError, match="other wind bins"):
+        agg.suite_scores(tmp_path, "small")
+    with pytest.raises(ValueError, match="suite must be one of"):
+        agg.suite_scores(tmp_path, "full")
+
+
 def test_report_from_files_alone(tmp_path):
     # configuration A: seeds 1-3, B: seeds 1-3 a constant 0.1 lower in every bin
     a = [[0.9, 1.0, 0.95, 0.8, 0.7], [0.85, 0.99, 0.9, 0.9, 0.6], [1.0, 1.0, 0.8, 0.75, 0.65]]
