@@ -1,6 +1,6 @@
 env_id: airship_gym/StationKeeping-v1
 seed: 1
-total_timesteps: 20000000
+total_timesteps: 10000000
 hyperparams:
   n_envs: 32
   n_timesteps: 20000000.0
@@ -10,7 +10,7 @@ hyperparams:
   n_epochs: 5
   gamma: 0.99
   gae_lambda: 0.95
-  learning_rate: lin_1.0e-4
+  learning_rate: lin_3.0e-5
   clip_range: 0.2
   ent_coef: 0.0
   vf_coef: 0.5
@@ -39,6 +39,5 @@ hyperparams:
     actuators: true
     sensor_noise: null
   smoothness_coef: 1.0
-  init_from: pretrained
+  init_from: runs/robust_stage1
   freeze_normalization: true
-  uncertainty_ramp: 0.5
