@@ -426,8 +426,8 @@ def test_training_killed_at_random_moments_resumes_to_the_uninterrupted_run(refe
 
 def test_training_on_the_robust_id_records_its_registered_kwargs(tmp_path):
     """--env-id v1 trains on the robust task: the config holds v1's registered keyword
-    arguments under env_kwargs (the run rebuilds its env from them), the policy sees the 24
-    observations, and a resume naming another id is refused."""
+    arguments under the block's env_kwargs (the run rebuilds its env from them), the policy
+    sees the 24 observations, and a resume naming another id is refused."""
     from stable_baselines3 import PPO
 
     from airship_gym.envs import ROBUST_DEFAULTS, ROBUST_ENV_ID
@@ -438,7 +438,8 @@ def test_training_on_the_robust_id_records_its_registered_kwargs(tmp_path):
                 overrides=dict(TINY_HP), env_id=ROBUST_ENV_ID)
     cfg = yaml.safe_load((run / "config.yml").read_text())
     assert cfg["env_id"] == ROBUST_ENV_ID
-    assert cfg["hyperparams"]["env_kwargs"] == ROBUST_DEFAULTS
+    # the registered kwargs under the v1 block's own (ppo.yml: no sensor noise in training)
+    assert cfg["hyperparams"]["env_kwargs"] == {**ROBUST_DEFAULTS, "sensor_noise": None}
     assert PPO.load(run / "model.zip", device="cpu").observation_space.shape == (24,)
     assert res.timesteps == 256
     with pytest.raises(ValueError, match="env_id"):
