@@ -639,3 +639,48 @@ def test_the_policy_normalizer_by_hand():
     np.testing.assert_allclose(pol.normalizer_scale()[:3], (1e4, 5e3, 0.5), rtol=1e-12)
     np.testing.assert_allclose(pol.normalize(obs)[:3], (8.0, 5.0, 1.0), rtol=1e-6)
     assert pol.normalize_unclipped(np.zeros(24)).shape == (21,)  # a v1 observation, cut
+
+
+def test_the_station_keeping_trim_faces_even_a_light_wind():
+    """The default heading is the nose into the horizontal wind, ``atan2(-w_E, -w_N)``, at any
+    speed above zero: pi/2 in 0.5 m/s from the east, pi/4 in 0.42 m/s from the north-east,
+    and 0 in calm air."""
+    import airship_gym as ag
+    from airship_gym.analysis import trim_station_keeping
+
+    model = ag.AirshipModel(ag.AirshipParams.as800())
+    for wind, psi in (((0.0, -0.5, 0.0), math.pi / 2), ((-0.3, -0.3, 0.0), math.pi / 4),
+                      ((0.0, 0.0, 0.0), 0.0)):
+        assert trim_station_keeping(model, wind).state[5] == pytest.approx(psi, abs=1e-12)
+
+
+def test_the_integrator_integrates_each_axis_measured_error():
+    """One step of the compiled integrator at the station with unit sensor normals: each axis
+    gains dt times its own position noise, 0.1 s x (0.3, 0.3, 0.5) m (the data file's GNSS
+    horizontal and vertical standard deviations), in m s."""
+    from airship_gym.envs import StationKeepingEnv
+    from airship_gym.envs import kernels as K
+
+    env = StationKeepingEnv(integrator=True, sensor_noise=True)
+    E = np.zeros(K.E_SIZE)
+    work = np.zeros(K.WORK_SHAPE)
+    work[K._W_NOISE, :3] = 1.0
+    K.integrate_error(E, env._C, work)
+    np.testing.assert_allclose(E[K.E_INT:K.E_INT + 3], [0.03, 0.03, 0.05], rtol=0, atol=1e-15)
+
+
+def test_reset_options_measure_a_start_from_the_origin_by_default():
+    """``check_options`` takes the station at the origin unless told: a start 99.5 m south of
+    it is inside the 100 m sphere, one 100.5 m south is refused, and with the station moved
+    1 m south the first is 98.5 m away and the second 99.5 m."""
+    from airship_gym import AirshipParams
+    from airship_gym.envs.sampling import Envelope, EpisodeConfig, check_options
+
+    cfg = EpisodeConfig()
+    env100 = Envelope.of(AirshipParams.as800(), max_distance=100.0)
+    near, far = np.zeros(12), np.zeros(12)
+    near[0], far[0] = -99.5, -100.5
+    check_options({"initial_state": near}, cfg, env100)
+    with pytest.raises(ValueError, match="initial_state"):
+        check_options({"initial_state": far}, cfg, env100)
+    check_options({"initial_state": far}, cfg, env100, station=(-1.0, 0.0, 0.0))
