@@ -57,22 +57,14 @@ def main(argv=None) -> int:
 
     if args.reps < 100:
         ap.error(f"--reps must be at least 100, got {args.reps}")
-    if args.command == "suites":
+    writers = {"report": write_report, "suites": write_suite_report}
+    if args.command in writers:
         if not Path(args.dir).is_dir():
-            ap.error(f"suites: {args.dir} is not a folder")
+            ap.error(f"{args.command}: {args.dir} is not a folder")
         try:
-            report = write_suite_report(args.dir, reps=args.reps)
+            report = writers[args.command](args.dir, reps=args.reps)
         except ValueError as e:
-            ap.error(f"suites: {e}")
-        print(report["markdown"])
-        return 0
-    if args.command == "report":
-        if not Path(args.dir).is_dir():
-            ap.error(f"report: {args.dir} is not a folder")
-        try:
-            report = write_report(args.dir, reps=args.reps)
-        except ValueError as e:
-            ap.error(f"report: {e}")
+            ap.error(f"{args.command}: {e}")
         print(report["markdown"])
         return 0
 
