@@ -576,3 +576,21 @@ def test_pole_script_writes_figures_json_and_report(tmp_path):
         assert (tmp_path / f"{stem}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         assert f"{stem}.png" in report
     assert not list(tmp_path.glob(".*tmp"))  # atomic writes leave no temporaries
+
+
+def test_linearize_takes_one_step_per_entry_from_an_eps_vector():
+    """``eps`` of shape (12 + n_u,): state entries first, then the action's; column ``j`` of
+    ``[A B]`` is the one the scalar ``eps[j]`` gives, and a wrong shape is refused."""
+    from airship_gym.analysis import linearize, trim_station_keeping
+
+    model = ag.AirshipModel(ag.AirshipParams.as800())
+    trim = trim_station_keeping(model, wind_ned=(-3.0, 1.0, 0.0))
+    eps = np.geomspace(1e-7, 1e-4, 19)
+    A, B = linearize(model, trim.state, trim.action, trim.wind_ned, eps=eps)
+    AB = np.hstack([A, B])
+    for j in range(19):
+        Aj, Bj = linearize(model, trim.state, trim.action, trim.wind_ned, eps=float(eps[j]))
+        np.testing.assert_array_equal(AB[:, j], np.hstack([Aj, Bj])[:, j])
+    for bad in (np.full(18, 1e-6), np.full(20, 1e-6), np.full((19, 1), 1e-6)):
+        with pytest.raises(ValueError, match="eps"):
+            linearize(model, trim.state, trim.action, trim.wind_ned, eps=bad)

@@ -12,7 +12,7 @@ import pytest
 from scipy import stats
 
 from airship_gym import AirshipModel, AirshipParams
-from airship_gym.dynamics.draws import parameter_vector
+from airship_gym.dynamics.draws import parameter_vector, positive_definite_with_margin
 from airship_gym.envs import ROBUST_DEFAULTS, rng
 from airship_gym.envs import kernels as K
 from airship_gym.envs.sampling import EpisodeConfig, sample_episode
@@ -72,6 +72,36 @@ def test_parameter_vector_leaves_an_airship_without_a_positive_mass_matrix_to_dr
     assert p.J_x == pytest.approx(25.0) and p.a_z == pytest.approx(1.2)
     assert np.linalg.eigvalsh(p.Mbar_a).min() == pytest.approx(1.565, abs=1e-3)
     assert parameter_vector(dist, z).tobytes() == AirshipModel(p).P.tobytes()
+
+
+def _with_pivots(d, seed=0):
+    """``L L^T`` for a unit lower-triangular times ``sqrt(d)``: its Cholesky pivots are ``d``
+    exactly, whatever the off-diagonal entries."""
+    rng = np.random.default_rng(seed)
+    L = np.tril(rng.uniform(-1.0, 1.0, (6, 6)), -1) + np.eye(6)
+    L = L * np.sqrt(np.asarray(d, dtype=float))
+    return L @ L.T
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_mass_matrix_margin_is_the_smallest_cholesky_pivot_against_the_norm(seed):
+    # the draw's fast check passes a matrix when every pivot is above 1 % of its Frobenius norm;
+    # pivots set by construction, the last one just above and just below that margin
+    for last in range(6):
+        d = np.full(6, 4.0)
+        M = _with_pivots(d, seed)
+        fro = np.linalg.norm(M)
+        for factor, expect in ((1.02, True), (0.98, False)):
+            d[last] = 0.0
+            # the norm moves with d[last]; solve d = 0.01 fro(d) by a few fixed-point steps
+            target = 0.01 * fro
+            for _ in range(50):
+                d[last] = factor * target
+                target = 0.01 * np.linalg.norm(_with_pivots(d, seed))
+            M = _with_pivots(d, seed)
+            assert np.allclose(np.diag(np.linalg.cholesky(M)) ** 2, d)
+            assert positive_definite_with_margin(M) is expect, (last, factor)
+    assert positive_definite_with_margin(-np.eye(6)) is False
 
 
 def test_parameter_vector_checks_its_arguments():

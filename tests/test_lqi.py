@@ -151,6 +151,33 @@ def test_policy_applies_the_designed_integral_gain(lqi, schedule):
                                atol=1e-9)
 
 
+@pytest.mark.parametrize("dof, value, inside", [
+    (None, 0.0, True),                  # at the trim, offset (0.8, -0.5, 0.3) m
+    ("north", 6.2, False), ("north", 5.8, True),   # horizontal offset 6 m
+    ("psi", 0.55, False), ("psi", 0.45, True),     # heading error 0.5 rad
+    ("u", 1.6, False), ("u", 1.4, True),           # velocity deviation 1.5 m/s, each axis
+    ("v", 1.6, False), ("w", 1.6, False), ("w", 1.4, True),
+])
+def test_horizontal_integrators_run_only_inside_the_linear_region(lqi, schedule, dof, value,
+                                                                    inside):
+    """``z_h = 1`` only with the horizontal offset below 6 m, the heading error below
+    0.5 rad and every velocity deviation below 1.5 m/s (:data:`ERROR_LIMITS`); the vertical
+    integrator always runs. One step from ``xi_0`` advances by ``dt e`` where it runs."""
+    i = _grid(schedule, 3.0)
+    x = schedule.x_trim[i].copy()
+    e = np.array([0.8, -0.5, 0.3])
+    if dof == "north":
+        e[:2] = (value, 0.0)
+    x[:3] += e
+    if dof is not None and dof != "north":
+        x[{"psi": 5, "u": 6, "v": 7, "w": 8}[dof]] += value
+    o = observe64(x, (0.0, 0.0, 0.0), WIND)
+    m0 = np.array([4.0, -2.0, 10.0])
+    step = 0.1 * e
+    expect = m0 + (step if inside else [0.0, 0.0, step[2]])
+    np.testing.assert_allclose(lqi.next_memory(o, m0), expect, atol=1e-9)
+
+
 # ----------------------------------------------------------------------------- simulated loop
 def test_lqi_settles_on_a_heavy_airship_where_the_lqr_keeps_its_predicted_offset(
         lqi, lqr, schedule):

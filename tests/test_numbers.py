@@ -684,3 +684,23 @@ def test_reset_options_measure_a_start_from_the_origin_by_default():
     with pytest.raises(ValueError, match="initial_state"):
         check_options({"initial_state": far}, cfg, env100)
     check_options({"initial_state": far}, cfg, env100, station=(-1.0, 0.0, 0.0))
+
+
+def test_every_trim_converges_from_its_zero_start_alone(monkeypatch):
+    """Each trim tries its force-balancing guess, then the zero start (level, zero action).
+    With the guess taken away the zero start alone must find the same trim: to 1e-6 in state
+    and action for the hover, level flight at 3 m/s and station keeping in a 2 m/s headwind
+    (each a unique least-effort trim)."""
+    import airship_gym as ag
+    from airship_gym.analysis import trim as T
+
+    model = ag.AirshipModel(ag.AirshipParams.as800())
+    cases = ((T.trim_hover, (), {}), (T.trim_level_flight, (3.0,), {}),
+             (T.trim_station_keeping, ((-2.0, 0.0, 0.0),), {}))
+    first = [fn(model, *a, **k) for fn, a, k in cases]
+    monkeypatch.setattr(T._Problem, "guess", lambda self: None)
+    for (fn, a, k), ref in zip(cases, first, strict=True):
+        res = fn(model, *a, **k)
+        assert res.residual < 1e-9
+        np.testing.assert_allclose(res.state, ref.state, atol=1e-6)
+        np.testing.assert_allclose(res.action, ref.action, atol=1e-6)

@@ -254,6 +254,34 @@ def test_env_gust_is_the_one_cosine_in_time():
     assert seen[60, 0] == pytest.approx(2.0, abs=1e-12)   # holding
 
 
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_a_gust_along_one_axis_alone_blows_in_the_env_and_the_vector_env(axis):
+    # a gust with a single non-zero NED component (a purely vertical one included) still
+    # blows: peak A = 1.5 m/s on that axis, A / 2 at mid-rise (t0 + T / 2 = 2 s), nothing else
+    d = np.zeros(3)
+    d[axis] = 1.0
+    g = Gust(1.5, 2.0, d, start_time=1.0, hold_time=5.0)
+    opts = {"wind_ned": [0.0, 0.0, 0.0], "gusts": g, "initial_state": CALM_AT_REST}
+    env = StationKeepingEnv()
+    env.reset(seed=0, options=opts)
+    venv = StationKeepingVectorEnv(2)
+    venv.reset(seed=0, options=opts)
+    seen, vseen = [], []
+    for _ in range(40):
+        *_, info = env.step(np.zeros(7))
+        seen.append(info["wind_ned"])
+        *_, vinfo = venv.step(np.zeros((2, 7)))
+        vseen.append(vinfo["wind_ned"][1])
+    seen = np.array(seen)
+    expect = np.zeros((40, 3))
+    expect[20, axis], expect[35, axis] = 0.75, 1.5   # t = 2 s (mid-rise), 3.5 s (holding)
+    np.testing.assert_allclose(seen[[20, 35]], expect[[20, 35]], atol=1e-12)
+    np.testing.assert_allclose(seen[:10], 0.0, atol=1e-12)   # before t0 = 1 s
+    others = [k for k in range(3) if k != axis]
+    np.testing.assert_allclose(seen[:, others], 0.0, atol=1e-12)
+    np.testing.assert_array_equal(np.array(vseen), seen)
+
+
 # ----------------------------------------------------------------------------- the airship
 def test_randomized_airships_stay_in_their_ranges_and_move_the_thrust_gain():
     env = StationKeepingEnv(randomize=True)

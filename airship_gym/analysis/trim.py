@@ -389,7 +389,7 @@ def trim_level_flight(model: AirshipModel, airspeed: float, heading: float = 0.0
     pos = as_finite_array(position, "position", 3, allow_batch=False)
     d = np.array([math.cos(psi), math.sin(psi), 0.0])
     prob = _Problem(model, w, psi, pos, lambda wind: np.asarray(wind, dtype=float) + va * d)
-    y, notes = _solve(prob, [prob.guess(), np.zeros(9)])
+    y, notes = _solve(prob, [prob.guess(), np.zeros(prob.n_att + 7)])
     if y is None:
         limit = max_holdable_wind(model, 0.0)
         raise ValueError(f"no level-flight trim at airspeed {va:.4g} m/s within the actuator "
@@ -449,7 +449,7 @@ def trim_station_keeping(model: AirshipModel, wind_ned=(0.0, 0.0, 0.0),
     prob = _station_problem(model, w, psi, pos)
     speed = float(math.hypot(w[0], w[1]))
     beta = _relative_direction(w, psi)
-    starts = [prob.guess(), np.zeros(9)]
+    starts = [prob.guess(), np.zeros(prob.n_att + 7)]
     y, notes = _solve(prob, starts)
     if y is None and beta != 0.0 and speed > 0.0:
         # Off the nose: continue in direction from the headwind trim at this speed.

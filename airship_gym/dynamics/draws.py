@@ -18,7 +18,7 @@ from ..parameters.airship import AirshipParams
 from ..parameters.uncertainty import HEAVINESS, PACKED_FIELDS, ParameterDistribution
 from . import layout as L
 
-__all__ = ["parameter_vector"]
+__all__ = ["parameter_vector", "positive_definite_with_margin"]
 
 #: Order of the values :func:`_pack_draw` works on (its field codes index this tuple).
 _VALUE_FIELDS = ("mass", "a_x", "a_z", "J_x", "J_y", "J_z", "J_xz", "C_D0", "eta_Cdc", "eta_k",
@@ -29,6 +29,33 @@ _FIELD_CODES = {HEAVINESS: -1, **{n: i for i, n in enumerate(_VALUE_FIELDS)}}
 
 def _base_values(base: AirshipParams) -> np.ndarray:
     return np.array([float(getattr(base, n)) for n in _VALUE_FIELDS])
+
+
+@njit(cache=True, nogil=True)
+def positive_definite_with_margin(M) -> bool:
+    """True when the symmetric (6, 6) ``M`` is positive definite with a margin: every pivot
+    ``d_j = M_jj - sum_k L_jk^2`` of its Cholesky factorization ``M = L L^T`` is above 1 % of
+    its Frobenius norm. (False does not mean indefinite: the caller then asks
+    ``numpy.linalg.eigvalsh``.)"""
+    fro = 0.0
+    for i in range(6):
+        for j in range(6):
+            fro += M[i, j] * M[i, j]
+    fro = math.sqrt(fro)
+    Lc = np.zeros((6, 6))
+    for j in range(6):
+        d = M[j, j]
+        for k in range(j):
+            d -= Lc[j, k] * Lc[j, k]
+        if not d > 0.01 * fro:
+            return False
+        Lc[j, j] = math.sqrt(d)
+        for i in range(j + 1, 6):
+            t = M[i, j]
+            for k in range(j):
+                t -= Lc[i, k] * Lc[j, k]
+            Lc[i, j] = t / Lc[j, j]
+    return True
 
 
 @njit(cache=True, nogil=True)
@@ -91,27 +118,7 @@ def _pack_draw(P, Mbar, z, scale, fields, lo, span, nominal, v, const, M_v, J_v,
         s = half_rho * eta_cdc * 2.0
         for k in range(R.shape[0]):
             P[L.I_STRIP + 2 * k + 1] = s * R[k] * wg[k] * half
-    # positive definite with a margin: Cholesky pivots against the Frobenius norm
-    fro = 0.0
-    for i in range(6):
-        for j in range(6):
-            fro += Mbar[i, j] * Mbar[i, j]
-    fro = math.sqrt(fro)
-    Lc = np.zeros((6, 6))
-    for j in range(6):
-        d = Mbar[j, j]
-        for k in range(j):
-            d -= Lc[j, k] * Lc[j, k]
-        if not d > 0.01 * fro:
-            return False
-        Lc[j, j] = math.sqrt(d)
-        for i in range(j + 1, 6):
-            t = Mbar[i, j]
-            for k in range(j):
-                t -= Lc[i, k] * Lc[j, k]
-            Lc[i, j] = t / Lc[j, j]
-    return True
-
+    return positive_definite_with_margin(Mbar)
 
 
 def _prepare(dist: ParameterDistribution):
