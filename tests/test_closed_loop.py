@@ -480,3 +480,27 @@ def test_torch_runs_on_one_thread_during_the_check_and_is_restored():
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def test_the_heading_symmetry_direction_turns_the_scene_about_the_station():
+    """The calm-air symmetry direction is the tangent of turning the whole scene about the
+    vertical through the station: a small finite turn by ``d`` (the position about the
+    station by the rotation matrix, the heading by ``+d``) divided by its norm, with the
+    station away from the origin so that the station's coordinates count."""
+    from agents.closed_loop import _rotation_generator
+
+    rng = np.random.default_rng(3)
+    station = np.array([3.0, -2.0, 1.0])
+    z = rng.normal(size=30)
+    z[:3] = (5.0, 1.0, -4.0)
+    d = 1e-6
+    turned = z.copy()
+    dn, de = z[0] - station[0], z[1] - station[1]
+    turned[0] = station[0] + math.cos(d) * dn - math.sin(d) * de
+    turned[1] = station[1] + math.sin(d) * dn + math.cos(d) * de
+    turned[5] += d
+    t = (turned - z) / np.linalg.norm(turned - z)
+    np.testing.assert_allclose(_rotation_generator(z, station), t, atol=1e-6)
+    # (dN, dE) = (2, 3): the tangent (-3, 2, heading 1) / sqrt(14)
+    np.testing.assert_allclose(_rotation_generator(z, station)[[0, 1, 5]],
+                               np.array([-3.0, 2.0, 1.0]) / math.sqrt(14.0), atol=1e-12)

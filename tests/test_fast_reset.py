@@ -236,6 +236,21 @@ def test_ziggurat_normals_are_standard_normal():
     assert tail == pytest.approx(p, abs=4.0 * math.sqrt(p / n))
 
 
+@pytest.mark.parametrize("i", [1, 2, 64, 128, 200, 254, 255])
+def test_ziggurat_wedge_keeps_the_share_of_its_box_under_the_curve(i):
+    # layer i's wedge spans x_{i-1} <= x < x_i (x_i = 2^52 w_i, f_i = exp(-x_i^2 / 2); the top
+    # layer's from x_0 = 0, f_0 = 1); for u uniform the test keeps the fraction
+    # (exp(-x^2/2) - f_i) / (f_{i-1} - f_i) of the box
+    x_lo, x_hi = (0.0 if i == 1 else 2.0 ** 52 * rng._ZW[i - 1]), 2.0 ** 52 * rng._ZW[i]
+    assert math.exp(-0.5 * x_hi * x_hi) == pytest.approx(rng._ZF[i], rel=1e-12)
+    u = (np.arange(20_000) + 0.5) / 20_000
+    for x in x_lo + (x_hi - x_lo) * np.array([0.1, 0.5, 0.9]):
+        kept = np.mean([rng.wedge_accepts(i, x, uk) for uk in u])
+        share = (math.exp(-0.5 * x * x) - rng._ZF[i]) / (rng._ZF[i - 1] - rng._ZF[i])
+        assert 0.0 < share < 1.0
+        assert kept == pytest.approx(share, abs=1e-4)
+
+
 def test_ziggurat_streams_are_deterministic_and_independent_per_seed():
     a, b = _normals(11, 20_000), _normals(12, 20_000)
     np.testing.assert_array_equal(a, _normals(11, 20_000))

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
+import airship_gym as ag
 from airship_gym import AirshipModel, AirshipParams
 
 P0 = AirshipParams.as800()
@@ -110,3 +111,26 @@ def test_params_are_frozen_and_picklable():
     q = pickle.loads(pickle.dumps(P0))
     assert q == P0
     np.testing.assert_array_equal(q.Mbar_a, P0.Mbar_a)
+
+
+@pytest.mark.parametrize("fineness, k1, k2, kp", [
+    # Lamb, Hydrodynamics (6th ed.), Sec. 373, table of the prolate spheroid's inertia
+    # coefficients, to its three decimals
+    (1.50, 0.305, 0.621, 0.094), (2.99, 0.122, 0.803, 0.465),
+    (3.99, 0.082, 0.860, 0.608), (6.01, 0.045, 0.918, 0.764), (9.97, 0.021, 0.960, 0.883),
+])
+def test_lamb_factors_are_lambs_table(fineness, k1, k2, kp):
+    np.testing.assert_allclose(ag.lamb_factors(fineness), (k1, k2, kp), atol=2e-3)
+
+
+def test_lamb_factors_limits_and_the_as800_added_masses():
+    # sphere (L/D -> 1): half the displaced mass on every axis, no
+    # rotational added inertia; slender (L/D -> inf): (0, 1, 1)
+    np.testing.assert_allclose(ag.lamb_factors(1.0 + 1e-6), (0.5, 0.5, 0.0), atol=1e-5)
+    np.testing.assert_allclose(ag.lamb_factors(1e5), (0.0, 1.0, 1.0), atol=1e-4)
+    p = ag.AirshipParams.as800()
+    k1, k2, kp = ag.lamb_factors(p.length / p.diameter)
+    m_B = p.rho * p.volume
+    np.testing.assert_allclose(np.diag(p.M_v), np.array([k1, k2, k2]) * m_B, rtol=1e-12)
+    i_air = m_B * (p.length ** 2 + p.diameter ** 2) / 20.0
+    np.testing.assert_allclose(np.diag(p.J_v)[1:], [kp * i_air, kp * i_air], rtol=1e-12)

@@ -98,6 +98,15 @@ _S9 = np.uint64(9)
 
 
 @njit(cache=True, nogil=True)
+def wedge_accepts(i, x, u):
+    """The wedge test of layer ``i`` (1-255) at abscissa ``x`` (``x_{i-1} <= x < x_i``):
+    the point of height ``f_i + u (f_{i-1} - f_i)``, uniform over the wedge's box for ``u``
+    uniform in (0, 1), is kept when it lies under ``exp(-x^2 / 2)``, so a fraction
+    ``(exp(-x^2 / 2) - f_i) / (f_{i-1} - f_i)`` of the ``u`` is accepted."""
+    return (_ZF[i - 1] - _ZF[i]) * u + _ZF[i] < math.exp(-0.5 * x * x)
+
+
+@njit(cache=True, nogil=True)
 def normal(state):
     """One unit normal (ziggurat, see the module notes)."""
     while True:
@@ -115,7 +124,7 @@ def normal(state):
                 y = -math.log(uniform(state))
                 if y + y > t * t:
                     return -(ZIGGURAT_R + t) if negative else ZIGGURAT_R + t
-        if (_ZF[i - 1] - _ZF[i]) * uniform(state) + _ZF[i] < math.exp(-0.5 * x * x):
+        if wedge_accepts(i, x, uniform(state)):
             return -x if negative else x
 
 
