@@ -704,3 +704,32 @@ def test_every_trim_converges_from_its_zero_start_alone(monkeypatch):
         assert res.residual < 1e-9
         np.testing.assert_allclose(res.state, ref.state, atol=1e-6)
         np.testing.assert_allclose(res.action, ref.action, atol=1e-6)
+
+
+def test_aerodynamic_terms_off_and_potential_by_hand():
+    """``aerodynamics="off"`` (the paper's model): no aerodynamic force or torque in any state;
+    ``"potential"``: no force and the ideal Munk moment ``-V_a x (M_v V_a)``, which for the
+    spheroid's ``M_v = diag(a', b', b')`` and ``V_a = (u, v, w)`` is
+    ``(0, (b' - a') u w, -(b' - a') u v)``."""
+    import airship_gym as ag
+
+    p = ag.AirshipParams.as800()
+    x = state(N=2.0, phi=0.1, theta=-0.2, psi=0.5, u=2.0, v=-0.7, w=0.4, p=0.3, q=-0.2, r=0.1)
+    u = np.array([10.0, 8.0, 0.3, 0.1, -0.1, 0.05, 1.0])
+    wind = (1.0, -0.5, 0.2)
+    off = ag.AirshipModel(p, aerodynamics="off").terms(x, u, wind)["F_a"]
+    np.testing.assert_array_equal(off, np.zeros(6))
+    pot = ag.AirshipModel(p, aerodynamics="potential").terms(x, u, wind)["F_a"]
+    # airspeed in body axes: body velocity minus the wind turned into body axes
+    c, s = math.cos, math.sin
+    ph, th, ps = x[3], x[4], x[5]
+    R = np.array([[c(th) * c(ps), c(th) * s(ps), -s(th)],
+                  [s(ph) * s(th) * c(ps) - c(ph) * s(ps), s(ph) * s(th) * s(ps) + c(ph) * c(ps),
+                   s(ph) * c(th)],
+                  [c(ph) * s(th) * c(ps) + s(ph) * s(ps), c(ph) * s(th) * s(ps) - s(ph) * c(ps),
+                   c(ph) * c(th)]])
+    va = x[6:9] - R @ np.asarray(wind)
+    a1, b1 = p.M_v[0, 0], p.M_v[1, 1]
+    expect = (b1 - a1) * np.array([0.0, va[0] * va[2], -va[0] * va[1]])
+    np.testing.assert_allclose(pot[:3], 0.0, atol=0)
+    np.testing.assert_allclose(pot[3:], expect, rtol=1e-12, atol=1e-12)
