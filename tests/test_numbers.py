@@ -733,3 +733,17 @@ def test_aerodynamic_terms_off_and_potential_by_hand():
     expect = (b1 - a1) * np.array([0.0, va[0] * va[2], -va[0] * va[1]])
     np.testing.assert_allclose(pot[:3], 0.0, atol=0)
     np.testing.assert_allclose(pot[3:], expect, rtol=1e-12, atol=1e-12)
+
+
+def test_an_episode_config_s_turbulence_is_discretized_at_the_env_s_step_by_default():
+    """``EpisodeConfig().dt`` is the env's default control period (0.1 s): a default config's
+    handbook turbulence has the coefficients of a 0.1 s step, ``exp(-V dt / L_u)`` on ``u``."""
+    from airship_gym.envs.sampling import CONTROL_PERIOD
+    from airship_gym.simulation.wind import DrydenTurbulence
+
+    assert EpisodeConfig().dt == StationKeepingEnv().dt == CONTROL_PERIOD == 0.1
+    rng = np.random.default_rng(0)
+    ep = sample_episode(rng, EpisodeConfig(wind_max=4.0, wind_vertical_max=0.0, turbulence=1.0),
+                        np.zeros(3), None)
+    ref = DrydenTurbulence(ep.wind_ned).coefficients(0.1)
+    np.testing.assert_array_equal(ep.turbulence_coefficients, ref)

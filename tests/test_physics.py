@@ -155,6 +155,30 @@ def test_kirchhoff_conserves_energy_in_free_tumbling():
     assert _relative_energy_drift(model, sol) < 1e-8
 
 
+def test_kirchhoff_free_motion_keeps_kirchhoffs_integrals():
+    """A neutrally buoyant body with its CG at the CV in ideal fluid (Kirchhoff's problem):
+    besides the energy, the impulse ``P = M_a V`` and ``H = J_a omega`` keep ``|P|^2`` and
+    ``P . H`` (Lamb, Sec. 126). The energy alone cannot see the gyroscopic torque's
+    ``omega x (J_a omega)``: it is normal to ``omega`` whatever ``J_a omega`` is."""
+    import dataclasses
+
+    p = dataclasses.replace(P0, a_x=0.0, a_z=0.0)
+    assert p.heaviness == 0.0
+    model = AirshipModel(p, formulation="kirchhoff", aerodynamics="potential")
+    sol = _tumble(model, TUMBLE0, 60.0)
+
+    def integrals(y):
+        P = p.M_a @ y[6:9]
+        H = p.J_a @ y[9:12]
+        return P @ P, P @ H
+
+    i0 = np.array(integrals(TUMBLE0))
+    assert abs(i0[1]) > 1.0   # not trivially zero
+    drift = max(np.max(np.abs(np.array(integrals(sol.sol(t))) - i0) / np.abs(i0))
+                for t in np.linspace(0.0, 60.0, 61))
+    assert drift < 1e-8
+
+
 def test_printed_torque_equation_does_not_conserve_energy():
     model = AirshipModel(P0, formulation="paper", aerodynamics="potential")
     sol = _tumble(model, TUMBLE0, 100.0)

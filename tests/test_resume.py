@@ -132,6 +132,15 @@ def test_checkpoints_are_taken_after_the_update(reference):
     assert latest["manifest"] == manifests[-1].name and latest["timesteps"] == DONE
 
 
+def test_the_first_checkpoint_comes_after_the_first_interval(tmp_path):
+    """Checkpoints every rollout over three rollouts: one after each, the first at 256 (the
+    newest three are kept, so all three are on disk)."""
+    run = tmp_path / "run"
+    _train(run, total_timesteps=3 * ROLLOUT, checkpoint_every=ROLLOUT)
+    steps = sorted(int(m.stem.split("_")[1]) for m in (run / "checkpoints").glob("manifest_*"))
+    assert steps == [ROLLOUT, 2 * ROLLOUT, 3 * ROLLOUT]
+
+
 def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path,
                                                                   monkeypatch):
     from agents.smooth_ppo import SmoothPPO

@@ -41,11 +41,14 @@ from ..util.validation import (
     named,
 )
 
-__all__ = ["WIND_DISTRIBUTIONS", "ENVELOPE_FRACTION", "Envelope", "Episode", "EpisodeConfig",
-           "CheckedOptions", "check_options", "holdable_vertical_wind_bound",
+__all__ = ["CONTROL_PERIOD", "WIND_DISTRIBUTIONS", "ENVELOPE_FRACTION", "Envelope", "Episode",
+           "EpisodeConfig", "CheckedOptions", "check_options", "holdable_vertical_wind_bound",
            "holdable_wind_bound", "sample_episode", "episode_model", "episode_parameter_vector"]
 
 OPTION_KEYS = ("wind_ned", "initial_state", "params", "turbulence", "gusts")
+#: The station-keeping env's default control period, s (one step; its episodes' turbulence is
+#: discretized at it).
+CONTROL_PERIOD = 0.1
 _OPTION_KEYS = set(OPTION_KEYS)
 #: Share of the thrust-equals-drag bounds an episode's winds may reach (the true envelope, with
 #: fins, attitude and trim margins, lies below the bounds).
@@ -261,7 +264,7 @@ class EpisodeConfig:
     parameters: ParameterDistribution | None = None
     turbulence: object = None
     gusts: object = None
-    dt: float = 0.1
+    dt: float = CONTROL_PERIOD
     uncertainty_scale: float = 1.0
 
     def __post_init__(self) -> None:

@@ -32,6 +32,7 @@ from .avionics import ActuatorModel, SensorModel
 from .observation import DEFAULT_SCALES, OBS_DIM, OBS_HIGH, OBS_NAMES
 from .rewards import REWARD_TERMS, RewardWeights
 from .sampling import (
+    CONTROL_PERIOD,
     Envelope,
     Episode,
     EpisodeConfig,
@@ -318,7 +319,7 @@ class StationKeepingEnv(gym.Env):
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
 
     def __init__(self, formulation: str = "kirchhoff", params: AirshipParams | None = None,
-                 wind_max: float = 5.0, wind_vertical_max: float = 0.5, dt: float = 0.1,
+                 wind_max: float = 5.0, wind_vertical_max: float = 0.5, dt: float = CONTROL_PERIOD,
                  radius: float = 5.0, max_distance: float = 100.0, max_angle_deg: float = 60.0,
                  reward_weights=None, offset_horizontal: float = 10.0,
                  offset_vertical: float = 3.0, drift_probability: float = 0.5,
