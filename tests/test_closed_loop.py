@@ -504,3 +504,27 @@ def test_the_heading_symmetry_direction_turns_the_scene_about_the_station():
     # (dN, dE) = (2, 3): the tangent (-3, 2, heading 1) / sqrt(14)
     np.testing.assert_allclose(_rotation_generator(z, station)[[0, 1, 5]],
                                np.array([-3.0, 2.0, 1.0]) / math.sqrt(14.0), atol=1e-12)
+
+
+def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkeypatch):
+    """Window Re s in [-2, 0.8], 0 <= Im s <= 3.2: of the upper-half-plane poles -0.5 + 1j
+    (drawn), -3 + 0.5j (left of it) and 0.2 + 4j (above it), two are counted off view; the
+    lower half plane is neither drawn nor counted."""
+    import matplotlib.pyplot as plt
+
+    from agents.closed_loop import plot_pole_maps
+
+    poles = [[-0.5, 1.0], [-3.0, 0.5], [0.2, 4.0], [-0.1, -1.0]]
+    report = {"policy": "pi", "cases": [{"direction": "headwind", "speed": 2.0,
+                                          "open_loop": {"poles": poles},
+                                          "policy": {"poles": poles}}]}
+    figs = []
+    monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
+    plot_pole_maps(report, tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 0
+    axes = [a for a in figs[0].axes if a.get_title()]
+    assert [a.get_title() for a in axes] == ["open loop (trim), headwind [2 off view]",
+                                              "pi, headwind [2 off view]"]
+    for a in axes:
+        drawn = np.concatenate([c.get_offsets() for c in a.collections])
+        np.testing.assert_array_equal(drawn, [[-0.5, 1.0]])

@@ -262,9 +262,11 @@ def test_calm_air_has_no_handbook_turbulence_and_floors_the_carrying_speed():
 
 def test_gust_shape_at_hand_picked_times():
     g = Gust(2.0, 4.0, (3.0, 4.0, 0.0), start_time=10.0, hold_time=5.0)   # direction (.6, .8)
-    # before, start, mid-rise (A/2), peak, hold, mid-fall (A/2), quarter fall, after
-    times = [5.0, 10.0, 12.0, 14.0, 16.0, 21.0, 20.0, 23.0, 30.0]
-    f = [0.0, 0.0, 0.5, 1.0, 1.0, 0.5, 0.5 * (1 - math.cos(math.pi * 3 / 4)), 0.0, 0.0]
+    # before, start, quarter rise, mid-rise (A/2), peak, hold, mid-fall (A/2), quarter fall,
+    # after; the quarter rise, t = 11 s, is 1 s into the rise: f = (1 - cos(pi/4)) / 2
+    times = [5.0, 10.0, 11.0, 12.0, 14.0, 16.0, 21.0, 20.0, 23.0, 30.0]
+    f = [0.0, 0.0, 0.5 * (1 - math.cos(math.pi / 4)), 0.5, 1.0, 1.0, 0.5,
+         0.5 * (1 - math.cos(math.pi * 3 / 4)), 0.0, 0.0]
     # fall: t = 20 is 1 s into the fall, f = (1 + cos(pi/4)) / 2 = (1 - cos(3 pi / 4)) / 2
     v = g.velocity(np.array(times))
     assert v == pytest.approx(2.0 * np.outer(f, [0.6, 0.8, 0.0]), abs=1e-14)
