@@ -747,7 +747,7 @@ def _one_torch_thread():
 
 def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipModel | None = None,
                  lqr=None, dt: float = 0.1, settle_seconds: float = 300.0,
-                 progress: bool = False, loop_class=ClosedLoop) -> dict[str, Any]:
+                 progress: bool = False, loop_class=None) -> dict[str, Any]:
     """Run the closed-loop pole check of ``policy`` (and of ``lqr``, if given) over ``cases``.
 
     Parameters
@@ -764,8 +764,11 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
     dt, settle_seconds : float
         Control period; settling time before the polish.
     progress : bool
-    loop_class : type
-        :class:`ClosedLoop` or a subclass with plant-side states.
+    loop_class : type, optional
+        :class:`ClosedLoop` or a subclass with plant-side states. None: the loop of the
+        policy's own training env (:func:`agents.env_loop.env_loop_class` of its
+        ``env_kwargs``: its actuator lags, command delay and integrator), :class:`ClosedLoop`
+        for a policy trained without them.
 
     Returns
     -------
@@ -781,6 +784,10 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
     model = AirshipModel() if model is None else model
     if not isinstance(model, AirshipModel):
         raise ValueError(f"model must be an AirshipModel, got {type(model).__name__}")
+    if loop_class is None:
+        from .env_loop import env_loop_class
+
+        loop_class = env_loop_class(getattr(policy, "env_kwargs", None))
     cases = cases if cases is not None else default_sweep()
     for c in cases:
         if not isinstance(c, WindCase):

@@ -27,6 +27,7 @@ import numpy as np
 
 from airship_gym.dynamics import ACTION_NAMES
 
+from .policies import observation_kwargs
 from .suites import EpisodeSpec, make_suite, wind_bins
 
 __all__ = ["run_episodes", "evaluate_policy_on_suite", "summarize", "markdown_comparison",
@@ -50,7 +51,9 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
     """Run one episode per spec; return per-episode metrics (and trajectories if ``record``).
 
     ``max_episode_steps`` defaults to the registered episode length,
-    :data:`airship_gym.envs.MAX_EPISODE_STEPS` (120 s at 10 Hz). Returns a dict with
+    :data:`airship_gym.envs.MAX_EPISODE_STEPS` (120 s at 10 Hz). The env gets what the policy
+    observes (:func:`agents.policies.observation_kwargs`: the integrator of a ``v1`` policy)
+    unless ``env_kwargs`` sets it. Returns a dict with
     ``episodes`` (list of metric dicts in spec order) and, with ``record``, ``states``
     (N, T + 1, 12), ``actions`` (N, T, 7, normalized) and ``alive`` (N, T + 1).
     """
@@ -60,7 +63,8 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
 
     if max_episode_steps is None:
         max_episode_steps = MAX_EPISODE_STEPS
-    env_kwargs = dict(env_kwargs or {})
+    # what the policy observes (the integrator of a v1 policy) unless the caller says otherwise
+    env_kwargs = {**observation_kwargs(policy), **dict(env_kwargs or {})}
     n = len(specs)
     venv = StationKeepingVectorEnv(num_envs=n, max_episode_steps=max_episode_steps,
                                    **env_kwargs)
@@ -206,7 +210,7 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
     The report holds ``summary`` (means), ``by_wind_bin`` (summary per bin with its edges in
     m/s and as a fraction of the holdable envelope) and ``episodes``.
     """
-    env_kwargs = dict(env_kwargs or {})
+    env_kwargs = {**observation_kwargs(policy), **dict(env_kwargs or {})}
     wmax = float(wind_max if wind_max is not None else env_kwargs.get("wind_max", 5.0))
     wv = env_kwargs.get("wind_vertical_max")  # else the env's default, as make_suite's
     specs = (make_suite(suite, wind_max=wmax) if wv is None

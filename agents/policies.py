@@ -99,11 +99,13 @@ class Memoryless:
 
 
 #: Names :func:`load_policy` resolves to a shipped PPO policy: name -> (folder under
-#: ``agents/pretrained``, the policy's name in reports). ``"pretrained"`` is the nominal
-#: policy (``v0``, trained on the bare model); ``"robust"`` the robust one (``v1``: trained on
-#: drawn airships in turbulence and gusts with the actuators as built, docs/agents.md).
-PRETRAINED = {"pretrained": ("ppo_station_keeping", "ppo-pretrained"),
-              "robust": ("ppo_robust", "ppo-robust")}
+#: ``agents/pretrained``, the policy's name in reports). ``"pretrained"``, the default, is the
+#: robust policy (``v1``: trained on drawn airships in turbulence and gusts with the actuators
+#: as built, docs/agents.md), also named ``"robust"``; ``"nominal"`` is the first shipped one
+#: (``v0``, trained on the bare model of the nominal airship in constant wind).
+PRETRAINED = {"pretrained": ("ppo_robust", "ppo-robust"),
+              "robust": ("ppo_robust", "ppo-robust"),
+              "nominal": ("ppo_station_keeping", "ppo-nominal")}
 #: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21)
 #: and ``v1`` (24, the integrator appended).
 POLICY_OBS_DIMS = (21, 24)
@@ -467,8 +469,8 @@ def observation_kwargs(policy) -> dict:
 
 def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     """A policy from a short spec: ``"lqr"``, ``"lqi"`` (the LQR with integral action),
-    ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"``: the shipped nominal PPO
-    policy; ``"robust"``: the shipped robust one)
+    ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"`` or ``"robust"``: the
+    shipped robust PPO policy, the default; ``"nominal"``: the shipped nominal one),
     a path to a run folder holding ``model.zip`` and ``vecnormalize.pkl`` or to an rl-zoo3
     run folder, or the path of a model ``.zip`` in one of them (an rl-zoo3 run's
     ``best_model.zip``), or of a training checkpoint (``<run>/checkpoints/ckpt_<T>.zip``, with

@@ -15,6 +15,7 @@ from airship_gym.envs import ENV_ID
 from airship_gym.envs.actions import action_to_physical
 
 from .io import atomic_write, atomic_write_text
+from .policies import observation_kwargs
 
 __all__ = ["rollout", "save_rollout", "plot_rollout", "save_gif"]
 
@@ -28,9 +29,11 @@ def rollout(policy, seed: int = 0, wind_ned=None, env_kwargs: dict | None = None
     (T, 7), ``rewards`` (T,), ``distance`` (T+1,), ``wind_ned`` (3,, the mean wind),
     ``winds`` (T+1, 3: the wind of each step, turbulence and gust included; the last row
     repeats the one before), ``terminated``, ``frames`` (list of RGB arrays if ``frames``).
-    ``env_kwargs`` may hold ``gust`` (a ``Gust``: this episode's, as the reset option).
+    ``env_kwargs`` may hold ``gust`` (a ``Gust``: this episode's, as the reset option); the
+    env gets what the policy observes (:func:`agents.policies.observation_kwargs`) unless it
+    says otherwise.
     """
-    kw = dict(env_kwargs or {})
+    kw = {**observation_kwargs(policy), **dict(env_kwargs or {})}
     gust = kw.pop("gust", None)
     if frames:
         kw["render_mode"] = "rgb_array"

@@ -6,15 +6,15 @@ Usage::
     python scripts/evaluate.py --policy runs/ppo --suite full --out results/eval_full
     python scripts/evaluate.py --policy pretrained --formulation paper       # model mismatch
     python scripts/evaluate.py --policy pretrained --heaviness 0.1 --a-z-scale 1.1
-    python scripts/evaluate.py --policy robust --policy pretrained --suite mismatch --as-built
+    python scripts/evaluate.py --policy pretrained --policy nominal --suite mismatch --as-built
     python scripts/evaluate.py --suite turbulence --as-built
 
-A policy is ``pretrained`` (the shipped nominal PPO agent), ``robust`` (the shipped robust
-one), ``lqr``, ``lqi``, ``trim-hold`` or a run folder. ``--as-built`` flies the actuators
-(lags, rate limits) and sensors (noise) of the data file. Policies that observe the integrated
-position error get it (the env's ``integrator``, with the ``integrator_zone`` of their training
-run), each policy in its own env. Writes ``<out>/<tag>.json`` and ``<out>/<tag>.md`` and prints
-the markdown table.
+A policy is ``pretrained`` (the shipped PPO agent, the robust one; also ``robust``),
+``nominal`` (the shipped nominal one), ``lqr``, ``lqi``, ``trim-hold`` or a run folder.
+``--as-built`` flies the actuators (lags, rate limits) and sensors (noise) of the data file.
+Policies that observe the integrated position error get it (the env's ``integrator``, with the
+``integrator_zone`` of their training run), each policy in its own env. Writes
+``<out>/<tag>.json`` and ``<out>/<tag>.md`` and prints the markdown table.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import sys
 
 from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
 from agents.io import atomic_write_json, atomic_write_text
-from agents.policies import load_policy, observation_kwargs
+from agents.policies import load_policy
 from agents.suites import SUITES
 from airship_gym.envs.sampling import Envelope
 from airship_gym.util.validation import check_output_dir, check_real
@@ -80,7 +80,8 @@ def load_policies(ap: argparse.ArgumentParser, specs, wind_max: float) -> list:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", default=None,
-                    help="pretrained | robust | lqr | lqi | trim-hold | run folder (repeatable)")
+                    help="pretrained (= robust) | nominal | lqr | lqi | trim-hold | run folder "
+                         "(repeatable)")
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--formulation", default="kirchhoff", choices=["kirchhoff", "paper"])
     ap.add_argument("--heaviness", type=float, default=0.0, help="(m - m_B) / m_B of the airship")
@@ -91,12 +92,12 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="results/eval")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
-    specs = args.policy or ["pretrained", "lqr", "trim-hold"]
+    specs = args.policy or ["pretrained", "nominal", "lqr", "trim-hold"]
     kw = check_args(ap, args)
     if args.as_built:
         kw.update(actuators=True, sensor_noise=True)
     policies = load_policies(ap, specs, args.wind_max)
-    reports = [evaluate_policy_on_suite(p, args.suite, env_kwargs={**kw, **observation_kwargs(p)},
+    reports = [evaluate_policy_on_suite(p, args.suite, env_kwargs=kw,
                                         progress=not args.no_progress) for p in policies]
     table = markdown_comparison(reports)
     tag = args.suite if args.formulation == "kirchhoff" and "params" not in kw else (

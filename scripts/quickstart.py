@@ -1,5 +1,6 @@
-"""The main job on its defaults: train a short PPO run, evaluate it next to the shipped policy
-and LQR, and run the closed-loop pole check.
+"""The main job on its defaults: train a short PPO run, evaluate it next to the shipped policies
+(the robust default and the nominal one) and the LQR, and run the closed-loop pole check of the
+short run and the default.
 
 Usage::
 
@@ -59,10 +60,11 @@ def main(argv=None) -> int:
     print(f"[2/3] evaluating on the '{args.suite}' suite ...")
     short = PPOPolicy.load(out / "run", name="ppo-short-run")
     policies = [short]
-    try:
-        policies.append(load_policy("pretrained"))
-    except FileNotFoundError:
-        print("      (no shipped policy found: skipping it)")
+    for name in ("pretrained", "nominal"):
+        try:
+            policies.append(load_policy(name))
+        except FileNotFoundError:
+            print(f"      (no shipped policy {name!r} found: skipping it)")
     lqr = load_policy("lqr")
     policies.append(lqr)
     reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
@@ -74,8 +76,8 @@ def main(argv=None) -> int:
     print("[3/3] closed-loop pole check ...")
     cases = default_sweep(5.0, args.sweep_step)
     summaries = {}
-    for p in policies[:-1]:
-        rep = check_policy(p, cases, lqr=lqr, settle_seconds=200.0, progress=True)
+    for p in [q for q in policies[:-1] if q.name != "ppo-nominal"]:
+        rep = check_policy(p, cases, lqr=lqr, settle_seconds=900.0, progress=True)
         stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
         atomic_write_json(out / f"{stem}.json", rep)
         atomic_write_text(out / f"{stem}.md", summary_table(rep))

@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from agents.policies import load_policy, observation_kwargs
+from agents.policies import load_policy
 from agents.rollout_lib import plot_rollout, rollout, save_gif, save_rollout
 from airship_gym import AirshipParams
 from airship_gym.envs.sampling import Envelope
@@ -69,7 +69,6 @@ def main(argv=None) -> int:
         kw["turbulence"] = args.turbulence
     if args.as_built:
         kw.update(actuators=True, sensor_noise=True)
-    kw.update(observation_kwargs(policy))
     if args.gust:
         w = np.array(args.wind if args.wind is not None else (0.0, 0.0, 0.0), dtype=float)
         across = np.array([-w[1], w[0], 0.0]) if np.hypot(w[0], w[1]) > 0 else np.array(

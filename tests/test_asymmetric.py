@@ -152,7 +152,7 @@ def test_a_trained_asymmetric_policy_loads_and_flies_without_the_block(tmp_path)
 
 
 def test_observation_kwargs_carry_the_integrator_zone_of_the_run():
-    p = load_policy("pretrained")
+    p = load_policy("nominal")
     assert observation_kwargs(p) == {}
     p.env_kwargs = {"integrator_zone": None}
     p.model.policy.actor_dim = 24  # a stand-in for a v1 policy
@@ -172,14 +172,14 @@ def test_warm_start_into_the_asymmetric_policy_keeps_the_source_and_seeds_the_bl
                                     ROBUST_ENV_ID)
     venv = make_training_env(hp, seed=0)
     model = make_model(hp, venv, seed=0)
-    info = warm_start(model, "pretrained")
+    info = warm_start(model, "nominal")
     assert info["obs_dim"] == (21, 45)
     with open(NOMINAL / "vecnormalize.pkl", "rb") as fh:
         src_vn = pickle.load(fh)
     np.testing.assert_array_equal(venv.obs_rms.mean[24:], src_vn.obs_rms.mean)
     np.testing.assert_array_equal(venv.obs_rms.var[24:], src_vn.obs_rms.var)
     np.testing.assert_array_equal(venv.obs_rms.mean[21:24], 0.0)
-    src = load_policy("pretrained")
+    src = load_policy("nominal")
     src_model = PPO.load(NOMINAL / "model.zip", device="cpu")
     raw = np.random.default_rng(2).normal(0.0, 1.0, (32, 45))
     norm = venv.normalize_obs(raw.astype(np.float32))

@@ -305,7 +305,7 @@ def test_bad_memory_raises_value_error_naming_the_argument(lqi, lqr):
 def test_memoryless_policies_have_no_memory_and_reset_does_nothing(lqr, schedule, nominal):
     o = _obs(schedule, _grid(schedule, 3.0))
     policies = [lqr, TrimHoldPolicy(schedule, nominal),
-                ConstantPolicy([-1, -1, 0, 0, 0, 0, 0]), load_policy("pretrained")]
+                ConstantPolicy([-1, -1, 0, 0, 0, 0, 0]), load_policy("nominal")]
     for p in policies:
         assert isinstance(p, Memoryless) and p.memory_size == 0
         a = p.act(o)

@@ -1,4 +1,6 @@
-"""The shipped PPO policy: it keeps station on the smoke suite and passes the closed-loop check."""
+"""The shipped PPO policies: the default (``"pretrained"``) is the robust one; the nominal one
+keeps station on the smoke suite and passes the closed-loop check; each re-scores its committed
+reports."""
 
 from __future__ import annotations
 
@@ -18,7 +20,7 @@ FOLDER = Path(str(resources.files("agents").joinpath("pretrained/ppo_station_kee
 
 @pytest.fixture(scope="module")
 def policy():
-    return load_policy("pretrained")
+    return load_policy("nominal")
 
 
 def test_shipped_folder_is_complete_and_self_describing():
@@ -79,6 +81,7 @@ def test_shipped_report_matches_a_fresh_evaluation(policy):
     """The committed evaluation table is what the committed policy scores. (Bit-identical on
     the machine that wrote it; the tolerance allows for another CPU's float32 kernels.)"""
     shipped = json.loads((FOLDER / "evaluation_small.json").read_text())
+    # the report was written while this policy was the default, under the name ppo-pretrained
     ppo = next(r for r in shipped if r["policy"] == "ppo-pretrained")
     r = evaluate_policy_on_suite(policy, "small", progress=False, envelope=ppo["envelope"])
     np.testing.assert_allclose(r["summary"]["twr5_after30"], ppo["summary"]["twr5_after30"],
@@ -94,6 +97,41 @@ CORNERS = ("heavy_az+", "heavy_az-", "light_az+", "light_az-")
 @pytest.fixture(scope="module")
 def robust():
     return load_policy("robust")
+
+
+def test_the_default_policy_is_the_robust_one_and_the_nominal_keeps_a_name(robust, policy):
+    from agents.policies import PRETRAINED
+
+    assert PRETRAINED["pretrained"] == PRETRAINED["robust"] == ("ppo_robust", "ppo-robust")
+    default = load_policy("pretrained")
+    assert default.name == "ppo-robust" and default.obs_dim == 24
+    obs = np.linspace(-1.0, 1.0, 24, dtype=np.float32)
+    np.testing.assert_array_equal(default.act(obs), robust.act(obs))
+    assert policy.name == "ppo-nominal" and policy.obs_dim == 21
+
+
+def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(robust):
+    """No env keywords: the evaluation and the rollout give a v1 policy the integrator it
+    observes (a 21-entry observation would be refused), and it holds the station."""
+    from agents.rollout_lib import rollout
+
+    r = evaluate_policy_on_suite(robust, "smoke", progress=False)
+    assert r["env_kwargs"]["integrator"] is True
+    assert r["summary"]["termination_rate"] == 0.0 and r["summary"]["twr5_after30"] >= 0.9
+    ro = rollout(robust, seed=3, wind_ned=(0.0, -4.0, 0.0))
+    assert not ro["terminated"] and ro["distance"][-300:].max() < 5.0
+
+
+def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
+    """``check_policy`` without a ``loop_class`` flies the policy's own training env: for the
+    robust policy the actuator lags (7) and the integrator (3) join the airship (12) and the
+    previous action (7), 29 poles; at 5 m/s it passes, as its committed report says."""
+    rep = check_policy(robust, default_sweep(5.0, 5.0)[-1:], settle_seconds=900.0)
+    p = rep["cases"][0]["policy"]
+    assert len(p["poles"]) == 29 and len(p["equilibrium_state"]) == 22
+    assert p["status"] == "pass", p["reasons"]
+    committed = (ROBUST / "closed_loop_nominal.md").read_text()
+    assert "| crosswind 5 m/s | pass |" in committed
 
 
 def test_shipped_robust_folder_is_complete_and_acts_on_the_v1_observation(robust):

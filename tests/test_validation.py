@@ -530,7 +530,7 @@ def _policy_folder(tmp_path, files=("model.zip", "vecnormalize.pkl", "config.yml
 def test_a_complete_policy_loads_and_acts_like_the_shipped_one(tmp_path):
     from agents.policies import PPOPolicy, load_policy
 
-    ref = load_policy("pretrained")
+    ref = load_policy("nominal")
     pol = PPOPolicy.load(_policy_folder(tmp_path), env=StationKeepingEnv())
     obs, _ = StationKeepingEnv().reset(seed=3)
     np.testing.assert_array_equal(pol.act(obs), ref.act(obs))

@@ -42,9 +42,9 @@ def test_the_warm_started_network_computes_what_its_source_computes():
     from stable_baselines3 import PPO
 
     model, venv = _robust_model()
-    info = warm_start(model, "pretrained")
+    info = warm_start(model, "nominal")
     assert info["obs_dim"] == (21, 24) and info["new_entries"] == 3
-    src = load_policy("pretrained")
+    src = load_policy("nominal")
     src_model = PPO.load(NOMINAL / "model.zip", device="cpu")
     rng = np.random.default_rng(0)
     raw = rng.normal(0.0, 1.0, (64, 24)) * np.r_[np.ones(21), 3.0 * np.ones(3)]
@@ -95,7 +95,7 @@ def test_a_source_that_does_not_fit_is_refused_naming_the_part(tmp_path):
         resolve_source(3)
     model, venv = _robust_model(policy_kwargs={"net_arch": {"pi": [64, 64], "vf": [64, 64]}})
     with pytest.raises(ValueError, match="net_arch"):
-        warm_start(model, "pretrained")
+        warm_start(model, "nominal")
     venv.close()
 
 
@@ -105,14 +105,14 @@ def test_a_run_with_init_from_starts_from_the_source_and_records_it(tmp_path):
     run = tmp_path / "warm"
     train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
           progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
-          overrides={**TINY_HP, "init_from": "pretrained", "learning_rate": 1e-5})
+          overrides={**TINY_HP, "init_from": "nominal", "learning_rate": 1e-5})
     cfg = yaml.safe_load((run / "config.yml").read_text())
-    assert cfg["hyperparams"]["init_from"] == "pretrained"
+    assert cfg["hyperparams"]["init_from"] == "nominal"
     cold = tmp_path / "cold"
     train(cold, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
           progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
           overrides={**TINY_HP, "learning_rate": 1e-5})
-    src = load_policy("pretrained")
+    src = load_policy("nominal")
     rng = np.random.default_rng(1)
     obs = rng.normal(0.0, 1.0, (32, 24))
     obs[:, :21] = obs[:, :21] * np.sqrt(src.obs_var) + src.obs_mean
@@ -136,7 +136,7 @@ def test_frozen_normalisation_keeps_the_source_statistics_through_training(tmp_p
         run = tmp_path / f"frozen_{frozen}"
         train(run, seed=0, total_timesteps=512, checkpoint_every=512, eval_every=None,
               progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
-              overrides={**TINY_HP, "init_from": "pretrained",
+              overrides={**TINY_HP, "init_from": "nominal",
                          "freeze_normalization": frozen})
         with open(run / "vecnormalize.pkl", "rb") as fh:
             runs[frozen] = pickle.load(fh)
@@ -148,7 +148,7 @@ def test_frozen_normalisation_keeps_the_source_statistics_through_training(tmp_p
     for bad, match in (("yes", "true or false"), (True, "needs init_from")):
         over = {**TINY_HP, "freeze_normalization": bad}
         if bad == "yes":
-            over["init_from"] = "pretrained"
+            over["init_from"] = "nominal"
         with pytest.raises(ValueError, match=match):
             train(tmp_path / f"bad_{bad}", seed=0, total_timesteps=256, progress_bar=False,
                   env_id=ROBUST_ENV_ID, overrides=over)

@@ -39,6 +39,6 @@ hyperparams:
     actuators: true
     sensor_noise: null
   smoothness_coef: 1.0
-  init_from: pretrained
+  init_from: nominal
   freeze_normalization: true
   uncertainty_ramp: 0.5
