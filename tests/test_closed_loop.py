@@ -403,6 +403,10 @@ def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
     assert e["linearization_rms_error_tenth"] < 0.2 * e["linearization_rms_error"]
     assert e["max_real"] < 0
     assert rep["cases"][0]["open_loop"]["trim_saturated"] == []
+    # settled after 100 s: the state moved by less than a micro-unit over the last second, at
+    # an equilibrium that is not the zero state (pitched 2.4 deg at the station)
+    assert e["drift_last_second"] < 1e-6
+    assert np.asarray(e["equilibrium_state"])[4] == pytest.approx(0.0419, abs=1e-3)
 
 
 def test_closed_loop_is_the_same_for_every_wind_direction(lqr):

@@ -747,3 +747,52 @@ def test_an_episode_config_s_turbulence_is_discretized_at_the_env_s_step_by_defa
                         np.zeros(3), None)
     ref = DrydenTurbulence(ep.wind_ned).coefficients(0.1)
     np.testing.assert_array_equal(ep.turbulence_coefficients, ref)
+
+
+def test_counts_of_one_are_valid_hyperparameters_and_zero_is_not():
+    """``n_envs``, ``n_steps``, ``batch_size`` and ``n_timesteps`` are positive integers: one
+    env stepping 64 times in batches of 64 is a valid (if slow) configuration."""
+    from agents.train_lib import load_hyperparams
+
+    hp = load_hyperparams(overrides={"n_envs": 1, "n_steps": 64, "batch_size": 64,
+                                     "n_timesteps": 1})
+    assert (hp["n_envs"], hp["n_timesteps"]) == (1, 1)
+    hp = load_hyperparams(overrides={"n_envs": 2, "n_steps": 1, "batch_size": 1})
+    assert (hp["n_steps"], hp["batch_size"]) == (1, 1)
+    for key in ("n_envs", "n_steps", "batch_size", "n_timesteps"):
+        with pytest.raises(ValueError, match=rf"{key} must be a positive integer"):
+            load_hyperparams(overrides={key: 0})
+
+
+def test_an_integrator_zone_below_a_metre_is_valid():
+    """Any positive zone is a zone (0.5 m: integrate only very close to the station); zero
+    and negative ones are refused."""
+    env = StationKeepingEnv(integrator=True, integrator_zone=0.5)
+    assert env.integrator_zone == 0.5
+    for bad in (0.0, -1.0):
+        with pytest.raises(ValueError, match="integrator_zone"):
+            StationKeepingEnv(integrator=True, integrator_zone=bad)
+
+
+def test_the_episode_return_is_the_sum_of_the_env_s_rewards():
+    """``return`` of an evaluated episode is the sum of the rewards the env paid, summed here
+    by a plain Gymnasium loop over the same episode (engines off in a 2 m/s wind, to the
+    sphere's edge or the time limit)."""
+    import gymnasium as gym
+
+    from agents.eval_lib import run_episodes
+    from agents.policies import ConstantPolicy
+    from agents.suites import EpisodeSpec
+
+    pol = ConstantPolicy([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    spec = EpisodeSpec(index=0, seed=11, wind_ned=(0.0, -2.0, 0.0), wind_speed=2.0, wind_bin=0)
+    got = run_episodes(pol, [spec], max_episode_steps=300)["episodes"][0]
+    env = gym.make("airship_gym/StationKeeping-v0", max_episode_steps=300)
+    env.reset(seed=11, options={"wind_ned": np.array([0.0, -2.0, 0.0])})
+    total, done = 0.0, False
+    while not done:
+        _, r, term, trunc, _ = env.step(pol.act(np.zeros(21)))
+        total += r
+        done = term or trunc
+    assert got["return"] == pytest.approx(total, rel=1e-5)
+    assert abs(total) > 1.0
