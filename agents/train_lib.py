@@ -451,8 +451,9 @@ def make_training_env(hp: dict[str, Any], seed: int, stats_path: str | Path | No
     venv = VecMonitor(venv)
     if stats_path is not None:
         return VecNormalize.load(str(stats_path), venv)
-    norm = {"norm_obs": True, "norm_reward": True, "clip_obs": 10.0, **hp.get("normalize", {})}
-    return VecNormalize(venv, gamma=float(hp.get("gamma", 0.99)), **norm)
+    # SB3's defaults (observations and rewards normalized, observations clipped at 10) unless
+    # the block's normalize sets them
+    return VecNormalize(venv, gamma=float(hp.get("gamma", 0.99)), **hp.get("normalize", {}))
 
 
 def _git_revision() -> str:

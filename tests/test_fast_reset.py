@@ -264,3 +264,13 @@ def test_benchmark_clock_is_checked_before_any_work():
     assert set(CLOCKS) == {"wall", "cpu"}
     with pytest.raises(ValueError, match="clock must be one of"):
         bench_vector_env(4, 1, clock="gpu")
+
+
+def test_uniform_is_centred_on_its_53_bit_grid_and_never_zero():
+    """``uniform`` maps the top 53 bits ``k`` of the next output to ``(k + 1/2) 2^-53``: the
+    state just before SplitMix64's zero output (its finalizer maps 0 to 0, so the state is
+    ``-golden`` mod 2^64) gives the smallest draw, ``2^-54``, not 0."""
+    golden = int(rng._GOLDEN)
+    state = np.array([(2 ** 64 - golden) % 2 ** 64], dtype=np.uint64)
+    assert rng.uniform(state) == 2.0 ** -54
+    assert int(state[0]) == 0   # advanced by the golden gamma

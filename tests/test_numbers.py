@@ -796,3 +796,17 @@ def test_the_episode_return_is_the_sum_of_the_env_s_rewards():
         done = term or trunc
     assert got["return"] == pytest.approx(total, rel=1e-5)
     assert abs(total) > 1.0
+
+
+def test_the_training_normalizer_takes_the_block_s_settings_over_sb3_s_defaults():
+    """Without a ``normalize`` block: observations and rewards normalized, observations
+    clipped at 10 (SB3's defaults, as the committed block writes them out); a block's
+    ``clip_obs`` and ``norm_reward`` replace them; the discount is the block's ``gamma``."""
+    from agents.train_lib import make_training_env
+
+    base = {"n_envs": 2, "gamma": 0.97}
+    v = make_training_env(base, seed=0)
+    assert (v.norm_obs, v.norm_reward, v.clip_obs, v.gamma) == (True, True, 10.0, 0.97)
+    v = make_training_env({**base, "normalize": {"clip_obs": 5.0, "norm_reward": False}},
+                          seed=0)
+    assert (v.norm_obs, v.norm_reward, v.clip_obs) == (True, False, 5.0)

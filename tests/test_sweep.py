@@ -526,3 +526,20 @@ def test_two_node_cluster_loses_a_node(tmp_path):
             assert r["segments"][1]["from"] > 0
         else:
             assert len(att) == 1
+
+
+@pytest.mark.parametrize("n_configs, n_pairs", [(6, 15), (7, 6)])
+def test_up_to_six_configurations_compare_every_pair_beyond_against_the_best(tmp_path, n_configs,
+                                                                             n_pairs):
+    """Six configurations: all 15 pairs; seven: the best (highest IQM) against the 6 others."""
+    for c in range(n_configs):
+        for s in (1, 2):
+            bins = [0.5 + 0.05 * c + 0.01 * s + 0.001 * b for b in range(5)]
+            _fake_trial(tmp_path, f"c{c}s{s}", s, {"smoothness_coef": float(c)}, bins, False)
+    trials, _ = agg.load_trials(tmp_path)
+    report = agg.aggregate(trials, reps=100)
+    pairs = [(p["x"], p["y"]) for p in report["improvement"]]
+    assert len(pairs) == n_pairs
+    if n_configs == 7:
+        best = f"smoothness_coef={n_configs - 1}"
+        assert all(best in pair for pair in pairs)

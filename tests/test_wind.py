@@ -448,3 +448,22 @@ def test_gusts_compare_by_the_wind_they_blow():
     b = Gust(1.5, 3.0, (2.0, 2.0, 0.0), start_time=10.0, hold_time=5.0)  # same unit direction
     assert a == b and hash(a) == hash(b)
     assert a != Gust(1.5, 3.0, (1.0, 1.0, 0.0), start_time=11.0, hold_time=5.0)
+
+
+def test_the_compiled_filter_step_is_a_semigroup_in_dt():
+    """The exact discretization: without noise, two steps of ``dt`` are one step of ``2 dt``
+    (``Phi(2 dt) = Phi(dt)^2``), on every block of the filter (u alone; v and w, 2 x 2 each)."""
+    from airship_gym.simulation import wind as W
+
+    turb = DrydenTurbulence((3.0, -1.0, 0.0))
+    c1, c2 = turb.coefficients(0.1), turb.coefficients(0.2)
+    s0 = np.array([0.4, -0.3, 0.7, 0.2, -0.5])
+    for b, i in ((W.C_V, 1), (W.C_W, 3)):
+        twice = s0.copy()
+        W._block_step(twice, i, c1, b, 0.0, 0.0)
+        W._block_step(twice, i, c1, b, 0.0, 0.0)
+        once = s0.copy()
+        W._block_step(once, i, c2, b, 0.0, 0.0)
+        np.testing.assert_allclose(twice, once, rtol=1e-12, atol=1e-15)
+        assert abs(once[i + 1] - s0[i + 1]) > 1e-3   # the step moves the block
+    assert c2[W.C_U_PHI] == pytest.approx(c1[W.C_U_PHI] ** 2, rel=1e-12)
