@@ -810,3 +810,16 @@ def test_the_training_normalizer_takes_the_block_s_settings_over_sb3_s_defaults(
     v = make_training_env({**base, "normalize": {"clip_obs": 5.0, "norm_reward": False}},
                           seed=0)
     assert (v.norm_obs, v.norm_reward, v.clip_obs) == (True, False, 5.0)
+
+
+def test_a_start_at_exactly_the_largest_airspeed_is_accepted():
+    """A start may move through the air at up to ``START_SPEED`` ("above" it is refused): 96 m/s
+    north into a 4 m/s north wind is exactly 100 m/s of airspeed, accepted; 96.1 is refused."""
+    from airship_gym.envs.sampling import START_SPEED
+
+    assert START_SPEED == 100.0
+    env = StationKeepingEnv()
+    wind = [-4.0, 0.0, 0.0]
+    env.reset(seed=0, options={"initial_state": state(u=96.0), "wind_ned": wind})
+    with pytest.raises(ValueError, match="airspeed of 100.1 m/s"):
+        env.reset(seed=0, options={"initial_state": state(u=96.1), "wind_ned": wind})

@@ -141,6 +141,20 @@ def test_the_first_checkpoint_comes_after_the_first_interval(tmp_path):
     assert steps == [ROLLOUT, 2 * ROLLOUT, 3 * ROLLOUT]
 
 
+def test_a_run_that_ended_on_its_total_exactly_resumes_to_nothing(tmp_path, caplog):
+    """Two whole rollouts asked and done: the resume has 0 timesteps left and trains nothing
+    (not a zero-length learn that would log a segment)."""
+    run = tmp_path / "run"
+    _train(run, total_timesteps=2 * ROLLOUT, checkpoint_every=ROLLOUT)
+    before = json.loads((run / "metrics.json").read_text())
+    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+        res = _train(run, resume=True, total_timesteps=2 * ROLLOUT, checkpoint_every=ROLLOUT)
+    assert res.timesteps == 2 * ROLLOUT
+    assert f"complete at {2 * ROLLOUT:,} timesteps: nothing to train" in caplog.text
+    assert "training from" not in caplog.text
+    assert json.loads((run / "metrics.json").read_text())["segments"] == before["segments"]
+
+
 def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path,
                                                                   monkeypatch):
     from agents.smooth_ppo import SmoothPPO
