@@ -395,6 +395,35 @@ def test_wind_beyond_the_envelope_raises_naming_the_largest_wind():
         trim_station_keeping(m, (0.0, -1.0, 0.0), heading=0.0)
 
 
+@pytest.mark.parametrize("speed", [0.5, 5.0])
+def test_off_the_nose_a_failed_direct_trim_falls_back_to_the_direction_continuation(
+        speed, monkeypatch):
+    """A wind 1 deg off the nose at a fixed heading, light and moderate: with the direct
+    solve made to fail once, the trim is reached by continuation in direction from the
+    headwind trim of the same speed, and it is the same least-effort trim (the problem has
+    one), with its residual below 1e-9."""
+    from airship_gym.analysis import trim as trim_mod
+
+    m = ag.AirshipModel(P0)
+    w = trim_mod.wind_from_relative_direction(speed, 1.0, 0.0)
+    direct = trim_station_keeping(m, w, heading=0.0)
+    assert "continuation" not in direct.info["solver"]
+    real, calls = trim_mod._solve, []
+
+    def first_fails(prob, starts):
+        calls.append(len(calls))
+        return (None, "made to fail") if len(calls) == 1 else real(prob, starts)
+
+    monkeypatch.setattr(trim_mod, "_solve", first_fails)
+    cont = trim_station_keeping(m, w, heading=0.0)
+    assert "made to fail; continuation in wind direction from the headwind trim: converged" \
+        in cont.info["solver"]
+    assert len(calls) > 4  # 1 deg in steps of at most 0.25 deg, from 0, then the polish
+    assert np.max(np.abs(cont.residual)) < 1e-9
+    np.testing.assert_allclose(cont.state, direct.state, atol=1e-6)
+    np.testing.assert_allclose(cont.action, direct.action, atol=1e-6)
+
+
 def test_station_keeping_poles_do_not_depend_on_the_wind_direction():
     # Heading into the wind, the problem is symmetric under a rotation about the vertical.
     m = ag.AirshipModel(P0)

@@ -392,9 +392,13 @@ def test_a_criterion_that_cannot_be_evaluated_fails_with_its_reason():
 
 
 # ----------------------------------------------------------------------------- LQR, edge cases
-def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
-    rep = check_policy(lqr, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))],
-                       settle_seconds=100)
+@pytest.fixture(scope="module")
+def lqr_3ms(lqr):
+    return check_policy(lqr, [WindCase(3.0, "headwind", (-3.0, 0.0, 0.0))], settle_seconds=100)
+
+
+def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr_3ms):
+    rep = lqr_3ms
     e = rep["cases"][0]["policy"]
     assert e["status"] == "pass"
     assert e["residual"] < 1e-8
@@ -407,6 +411,33 @@ def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr):
     # an equilibrium that is not the zero state (pitched 2.4 deg at the station)
     assert e["drift_last_second"] < 1e-6
     assert np.asarray(e["equilibrium_state"])[4] == pytest.approx(0.0419, abs=1e-3)
+
+
+def test_the_summary_table_gives_each_criterion_its_own_modes(lqr_3ms):
+    """The row of the LQR at 3 m/s: the pitch column shows the pitch criterion's closed-loop
+    mode against its open-loop one, the roll column the roll criterion's (the two differ:
+    pitch 0.84 rad/s, roll 2.2 rad/s), then the offset, residual and linearization error."""
+    from agents.closed_loop import summary_table
+
+    p = lqr_3ms["cases"][0]["policy"]
+    crit = {c["name"]: c for c in p["criteria"]}
+
+    def cell(c):
+        cm, om = c["closed_loop_mode"], c["open_loop_mode"]
+        return (f"{cm['zeta']:.3f} ({cm['s'][0]:.2f}{cm['s'][1]:+.2f}j) vs {om['zeta']:.3f}"
+                + ("" if c["passed"] else " FAIL"))
+
+    pitch, roll = crit["pitch damping"], crit["roll damping"]
+    assert abs(pitch["closed_loop_mode"]["s"][1]) == pytest.approx(0.84, abs=0.05)
+    assert abs(roll["closed_loop_mode"]["s"][1]) == pytest.approx(2.23, abs=0.05)
+    lines = summary_table(lqr_3ms).splitlines()
+    cells = [c.strip() for c in lines[2].strip("|").split("|")]
+    assert len(cells) == 11 == len(lines[0].strip("|").split("|"))
+    assert cells[:2] == ["headwind 3 m/s", "pass"]
+    assert cells[2] == f"{p['max_real']:.3f}" and cells[3] == f"{p['min_zeta']:.3f}"
+    assert cells[4] == cell(pitch) and cells[5] == cell(roll) and cells[4] != cells[5]
+    assert cells[6] == f"{p['offset']:.2f}" and cells[7] == f"{p['residual']:.1e}"
+    assert lines[-1] == "1 pass, 0 fail, 0 saturated, 0 without equilibrium, of 1 winds."
 
 
 def test_closed_loop_is_the_same_for_every_wind_direction(lqr):
@@ -443,6 +474,46 @@ def test_a_loop_that_keeps_moving_is_reported_with_its_command_swing():
     np.testing.assert_allclose(e["settle_action_amplitude"][2], 0.5, rtol=0, atol=1e-9)
     assert [e["settle_action_amplitude"][k] for k in (0, 1, 3, 4, 5, 6)] == [0.0] * 6
     assert any("swinging by up to +/-0.500 (vectoring)" in r for r in e["reasons"])
+
+
+class _RawCommand:
+    """A constant command that can be beyond the bounds; ``act`` clips it, ``act_unclipped``
+    tells the check how far beyond it is."""
+
+    name = "raw"
+
+    def __init__(self, raw):
+        self.raw = np.array(raw, dtype=np.float64)
+
+    def act_unclipped(self, obs):
+        obs = np.asarray(obs)
+        return self.raw.copy() if obs.ndim == 1 else np.tile(self.raw, (obs.shape[0], 1))
+
+    def act(self, obs):
+        return np.clip(self.act_unclipped(obs), -1.0, 1.0)
+
+
+def test_a_bound_held_with_margin_is_told_from_one_at_its_edge():
+    """Engines commanded off in calm air (the nominal airship hovers on its buoyancy): the
+    port engine 0.5 beyond its bound is held with margin (the clip is locally constant); the
+    starboard one 0.005 beyond is within EDGE (0.01) of it, where the loop is not
+    differentiable, and so is a command of unknown size (a policy without act_unclipped)."""
+    calm = [WindCase(0.0, "calm", (0.0, 0.0, 0.0))]
+    both = ["thrust_starboard", "thrust_port"]
+    e = check_policy(_RawCommand([-1.005, -1.5, 0, 0, 0, 0, 0]), calm,
+                     settle_seconds=20)["cases"][0]["policy"]
+    assert e["residual"] == 0.0 and e["saturated"] == both
+    assert e["saturated_at_edge"] == ["thrust_starboard"] and e["status"] == "saturated"
+    assert "held on a bound with margin (locally constant, the linearization holds): " \
+        "thrust_port" in e["reasons"]
+    assert "actuator(s) at the edge of a bound at the equilibrium: thrust_starboard (the " \
+        "linearization says nothing)" in e["reasons"]
+    e = check_policy(_RawCommand([-1.5, -1.5, 0, 0, 0, 0, 0]), calm,
+                     settle_seconds=20)["cases"][0]["policy"]
+    assert e["saturated"] == both and e["saturated_at_edge"] == [] and e["status"] == "fail"
+    e = check_policy(ConstantPolicy([-1, -1, 0, 0, 0, 0, 0]), calm,
+                     settle_seconds=20)["cases"][0]["policy"]
+    assert e["saturated"] == both and e["saturated_at_edge"] == both
 
 
 def test_a_wind_without_a_trim_is_reported_not_raised():

@@ -288,6 +288,22 @@ def test_anti_windup_clamp_holds_at_xi_max(lqi, schedule):
     np.testing.assert_allclose(lqi.get_memory(), [1.0, 2.0, 3.1], atol=1e-6)
 
 
+def test_the_clamp_is_the_force_budget_over_the_largest_gain_for_any_positive_budget(lqi):
+    """``xi_max_j = f_j / max_k |K_i[k, r_j, j]|``: one budget for all three or one each,
+    below a newton too (0.5 N on the tail motor is a valid budget); zero, negative, non-finite
+    or wrongly shaped budgets are refused."""
+    s = lqi.schedule
+    gains = np.array([np.abs(s.K_i[:, r, j]).max() for j, r in enumerate((0, 5, 1))])
+    np.testing.assert_allclose(s.integral_limit(0.5), 0.5 / gains, rtol=1e-12)
+    np.testing.assert_allclose(s.integral_limit([0.25, 0.5, 8.0]),
+                               np.array([0.25, 0.5, 8.0]) / gains, rtol=1e-12)
+    np.testing.assert_allclose(s.integral_limit(), np.array([10.0, 2.5, 35.0]) / gains,
+                               rtol=1e-12)
+    for bad in (0.0, -1.0, [1.0, 0.0, 1.0], np.nan, np.inf, [1.0, 2.0], [[1.0, 2.0, 3.0]]):
+        with pytest.raises(ValueError, match="force must be a positive number"):
+            s.integral_limit(bad)
+
+
 def test_bad_memory_raises_value_error_naming_the_argument(lqi, lqr):
     for bad in ([1.0, 2.0], np.zeros((3, 2)), [1.0, np.nan, 0.0], [np.inf, 0, 0], "abc",
                 [[1.0, 2.0, 3.0, 4.0]]):

@@ -282,6 +282,24 @@ def test_resume_extends_the_total_when_asked(reference, tmp_path, caplog):
     assert [(s["from"], s["to"]) for s in metrics["segments"]][-1] == (DONE, res.timesteps)
 
 
+def test_a_config_with_only_the_keys_a_resume_needs_resumes(reference, tmp_path, caplog):
+    """hyperparams, seed and total_timesteps are all a resume reads (the env id defaults to
+    v0's): a config.yml holding exactly those three resumes, one lacking any is refused."""
+    run = _copy(reference, tmp_path)
+    cfg = yaml.safe_load((run / "config.yml").read_text())
+    assert cfg.get("env_id", "airship_gym/StationKeeping-v0") == "airship_gym/StationKeeping-v0"
+    minimal = {k: cfg[k] for k in ("hyperparams", "seed", "total_timesteps")}
+    (run / "config.yml").write_text(yaml.safe_dump({k: v for k, v in minimal.items()
+                                                    if k != "seed"}))
+    with pytest.raises(ValueError, match="is not a run configuration"):
+        _train(run, resume=True, total_timesteps=4500)
+    (run / "config.yml").write_text(yaml.safe_dump(minimal))
+    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+        res = _train(run, resume=True, total_timesteps=4500)
+    assert "extended from 4,000 to 4,500" in caplog.text
+    assert res.resumed_from == DONE and res.timesteps == DONE + ROLLOUT * 2
+
+
 # ----------------------------------------------------------------------------- failed starts
 def test_a_failed_start_leaves_nothing_a_resume_would_pick_up(tmp_path, monkeypatch, capsys):
     from agents.smooth_ppo import SmoothPPO
