@@ -7,12 +7,14 @@ import pytest
 
 from agents.eval_lib import run_episodes
 from agents.lqr import (
+    ERROR_LIMITS,
     LQIPolicy,
     LQRPolicy,
     TrimHoldPolicy,
     augment,
     controllable_basis,
     design_schedule,
+    saturate,
     virtual_to_physical,
 )
 from agents.policies import ConstantPolicy, Memoryless, load_policy
@@ -302,6 +304,23 @@ def test_the_clamp_is_the_force_budget_over_the_largest_gain_for_any_positive_bu
     for bad in (0.0, -1.0, [1.0, 0.0, 1.0], np.nan, np.inf, [1.0, 2.0], [[1.0, 2.0, 3.0]]):
         with pytest.raises(ValueError, match="force must be a positive number"):
             s.integral_limit(bad)
+
+
+def test_the_error_limits_scale_the_horizontal_offset_and_clip_the_rest_by_hand():
+    """``ERROR_LIMITS`` (6 m, 3 m, 0.5 rad, 1.5 m/s): a (6, 8) m horizontal offset (10 m) is
+    scaled to norm 6, (3.6, 4.8), whatever the vertical error (here 5 m, clipped to 3); one
+    inside 6 m is left alone; heading and velocities are clipped entry by entry, attitude
+    and rates never."""
+    assert ERROR_LIMITS == (6.0, 3.0, 0.5, 1.5)
+    dx = np.array([[6.0, 8.0, 5.0, 0.3, -0.4, 0.9, 2.0, -0.5, -3.0, 1.0, -2.0, 4.0],
+                   [3.0, -4.0, -1.0, 0.0, 0.0, -0.7, 0.0, 1.5, 1.2, 0.0, 0.0, 0.0]])
+    out = saturate(dx, *ERROR_LIMITS)
+    np.testing.assert_allclose(out[0], [3.6, 4.8, 3.0, 0.3, -0.4, 0.5, 1.5, -0.5, -1.5,
+                                        1.0, -2.0, 4.0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out[1], [3.0, -4.0, -1.0, 0.0, 0.0, -0.5, 0.0, 1.5, 1.2,
+                                        0.0, 0.0, 0.0], rtol=0, atol=1e-12)
+    assert np.hypot(out[0, 0], out[0, 1]) == pytest.approx(6.0, rel=1e-12)
+    assert dx[0, 0] == 6.0  # the input is not changed
 
 
 def test_bad_memory_raises_value_error_naming_the_argument(lqi, lqr):
