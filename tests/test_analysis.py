@@ -264,6 +264,21 @@ def test_trim_residuals_are_below_1e_9_for_all_three_kinds():
     assert lf.state[5] == 0.3
 
 
+def test_every_trim_sits_at_the_origin_by_default_and_translates_with_its_position():
+    """The dynamics do not depend on where the airship is: a trim at (40, -25, -60) m is the
+    trim at the origin (the default) moved there, attitude, velocities and action alike."""
+    m = ag.AirshipModel(P0)
+    at = np.array([40.0, -25.0, -60.0])
+    for solve in (lambda **kw: trim_hover(m, (1.0, 0.5, 0.0), **kw),
+                  lambda **kw: trim_level_flight(m, 2.0, 0.3, (0.0, -1.0, 0.0), **kw),
+                  lambda **kw: trim_station_keeping(m, (-3.0, 0.0, 0.0), **kw)):
+        here, there = solve(), solve(position=at)
+        assert here.state[:3].tolist() == [0.0, 0.0, 0.0], here.kind
+        np.testing.assert_array_equal(there.state[:3], at)
+        np.testing.assert_allclose(there.state[3:], here.state[3:], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(there.action, here.action, rtol=0, atol=1e-9)
+
+
 def test_hover_attitude_balances_the_cg_offset_without_actuators():
     # Neutral buoyancy: the only torque at rest is the CG's, OC x (S m a_g); its pitch part
     # -m g (a_z sin theta + a_x cos theta) vanishes at theta = -atan(a_x / a_z).

@@ -52,6 +52,23 @@ def test_parameter_vector_of_every_packed_field_alone():
             assert P.tobytes() == AirshipModel(dist.draw([z])).P.tobytes(), name
 
 
+def test_a_scaled_draw_moves_each_value_that_share_of_the_way_from_nominal():
+    """``draw(z, s)``: ``nominal + s (v - nominal)`` for each drawn field (heaviness from the
+    nominal 0), the full draw at s = 1 and the nominal airship at 0; a share outside [0, 1]
+    (twice the range too) is refused."""
+    base = AirshipParams.as800()
+    dist = ParameterDistribution({"heaviness": (-0.1, 0.1), "J_y": (0.8 * base.J_y,
+                                                                     1.2 * base.J_y)})
+    z = [0.75, 0.25]  # heaviness +0.05, J_y 0.9 J_y
+    full, half, none = (dist.draw(z, s) for s in (1.0, 0.5, 0.0))
+    assert full.heaviness == pytest.approx(0.05) and full.J_y == pytest.approx(0.9 * base.J_y)
+    assert half.heaviness == pytest.approx(0.025) and half.J_y == pytest.approx(0.95 * base.J_y)
+    assert none.heaviness == pytest.approx(0.0, abs=1e-15) and none.J_y == base.J_y
+    for bad in (2.0, 1.5, -0.5, math.nan):
+        with pytest.raises(ValueError, match=r"scale must be in \[0, 1\]"):
+            dist.draw(z, bad)
+
+
 def test_parameter_vector_declines_fields_it_does_not_pack():
     dist = ParameterDistribution({"fin_area": (0.7, 0.9), "a_z": (0.5, 0.7)})
     assert parameter_vector(dist, [0.5, 0.5]) is None

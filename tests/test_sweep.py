@@ -205,6 +205,13 @@ def test_report_from_files_alone(tmp_path):
     assert poi["probability"] == pytest.approx(want)
     assert report["missing"] == ["tune/c0"]
     assert "| smoothness_coef=1 | 3 |" in report["markdown"] and "2/3 (0.67)" in report["markdown"]
+    # the bootstrap is seeded: by default with 0, so a rebuilt report is the same report
+    again = agg.write_report(tmp_path, reps=300, seed=0)
+    other = agg.write_report(tmp_path, reps=300, seed=1)
+    assert again["markdown"] == report["markdown"]
+    intervals = [(c["iqm"], c["mean"]) for c in report["configurations"]]  # [point, lo, hi]
+    assert [(c["iqm"], c["mean"]) for c in again["configurations"]] == intervals
+    assert [(c["iqm"], c["mean"]) for c in other["configurations"]] != intervals
 
 
 # ----------------------------------------------------------------------------- validation
