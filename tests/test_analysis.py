@@ -264,6 +264,27 @@ def test_trim_residuals_are_below_1e_9_for_all_three_kinds():
     assert lf.state[5] == 0.3
 
 
+def test_the_trim_jacobian_differences_inward_at_a_bound():
+    """The constraint Jacobian of the station-keeping trim with four unknowns on their bounds
+    (the two engines, one at each end, the vectoring and the rudder): each of those columns is the
+    second-order one-sided difference into the box, equal to a small first-order step inward
+    to 1e-5 (the model clips at the bounds, so a central difference across one would differ
+    by up to 0.57 here)."""
+    from airship_gym.analysis import trim as trim_mod
+
+    m = ag.AirshipModel(P0)
+    prob = trim_mod._station_problem(m, np.array([-3.0, 0.0, 0.0]), 0.0, np.zeros(3))
+    y = np.clip(prob.guess(), prob.lo, prob.hi)
+    y[2], y[3], y[4], y[6] = prob.hi[2], prob.lo[3], prob.hi[4], prob.lo[6]
+    J = prob.jac(prob.g, y)
+    for j, inward in ((2, -1.0), (3, 1.0), (4, -1.0), (6, 1.0)):
+        step = np.zeros(y.size)
+        step[j] = inward * 1e-5
+        ref = inward * (prob.g(y + step) - prob.g(y)) / 1e-5
+        assert np.abs(ref).max() > 0.05, j
+        np.testing.assert_allclose(J[:, j], ref, rtol=0, atol=1e-5)
+
+
 def test_every_trim_sits_at_the_origin_by_default_and_translates_with_its_position():
     """The dynamics do not depend on where the airship is: a trim at (40, -25, -60) m is the
     trim at the origin (the default) moved there, attitude, velocities and action alike."""

@@ -15,6 +15,7 @@ its own size).
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -197,7 +198,9 @@ def test_discrete_poles_to_s_inverts_mu_equals_exp_s_dt(dt):
     np.testing.assert_allclose(discrete_poles_to_s(np.exp(s * dt), dt), s, rtol=1e-12,
                                atol=1e-12)
     # a negative real mu is on the band's edge, mu = 0 is a deadbeat pole
-    out = discrete_poles_to_s(np.array([-0.5, 0.0]), dt)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no log(0) taken on the way
+        out = discrete_poles_to_s(np.array([-0.5, 0.0]), dt)
     np.testing.assert_allclose(out[0], math.log(0.5) / dt + 1j * nyq, rtol=1e-12)
     assert out[1].real == -np.inf
     with pytest.raises(ValueError, match="dt must be"):
@@ -279,18 +282,21 @@ def test_memoryless_offset_matches_the_linear_prediction_to_first_order(design):
     assert 2.5 < err[1] / err[0] < 3.7
 
 
-def test_an_integrator_on_its_clamp_is_reported_saturated(design):
-    """Anti-windup at 1.5 on the vertical integral (3.0 needed on the 3 % heavy airship):
-    the wind is reported saturated, the horizontal integrals still remove their offsets."""
+@pytest.mark.parametrize("heaviness, sign", [(0.03, 1.0), (-0.03, -1.0)])
+def test_an_integrator_on_its_clamp_is_reported_saturated(design, heaviness, sign):
+    """Anti-windup at +/-1.5 on the vertical integral (+/-3.0 needed on the 3 % heavy or light
+    airship): the wind is reported saturated on either clamp, the horizontal integrals still
+    remove their offsets."""
     pol = LinearPolicy(design, bounds=[10.0, 10.0, 1.5])
-    e = check_policy(pol, [CASE], model=heavy(0.03), settle_seconds=60)["cases"][0]["policy"]
+    e = check_policy(pol, [CASE], model=heavy(heaviness),
+                     settle_seconds=60)["cases"][0]["policy"]
     assert e["status"] == "saturated"
     assert e["memory_saturated"] == ["int_D"]
-    assert e["equilibrium_memory"][2] == pytest.approx(1.5, abs=1e-12)
+    assert e["equilibrium_memory"][2] == pytest.approx(sign * 1.5, abs=1e-12)
     assert any("controller memory on its clamp" in r and "int_D" in r for r in e["reasons"])
     off = np.array(e["offset_ned"])
     assert np.hypot(off[0], off[1]) < 1e-6
-    assert off[2] > 0.1  # it sinks
+    assert sign * off[2] > 0.1  # the heavy one sinks, the light one rises
 
 
 class _FilteredLoop(ClosedLoop):
@@ -369,6 +375,18 @@ def test_participation_factors_of_a_triangular_matrix_are_its_diagonal():
     S = M + M.T
     mu, V, P = participation(S)
     np.testing.assert_allclose(P, V.real ** 2, atol=1e-12)
+
+
+def test_participation_factors_of_any_matrix_are_each_mode_s_shares():
+    """A dense non-normal matrix: ``p_ki = |w_ki v_ki| / sum_k |w_ki v_ki|``, each mode's
+    column sums to 1 (its rows do not), from scipy's left and right eigenvectors."""
+    M = np.random.default_rng(3).normal(size=(6, 6)) + np.diag([0.0, 3.0, 0.0, -2.0, 5.0, 1.0])
+    mu, V, P = participation(M)
+    _, W, Vr = scipy.linalg.eig(M, left=True, right=True)
+    raw = np.abs(W) * np.abs(Vr)
+    np.testing.assert_allclose(P, raw / raw.sum(axis=0), rtol=1e-12)
+    np.testing.assert_allclose(P.sum(axis=0), 1.0, rtol=1e-12)
+    assert np.abs(P.sum(axis=1) - 1.0).max() > 0.05
 
 
 def _row(dof, zeta, s=(-0.1, 1.0)):

@@ -823,3 +823,26 @@ def test_a_start_at_exactly_the_largest_airspeed_is_accepted():
     env.reset(seed=0, options={"initial_state": state(u=96.0), "wind_ned": wind})
     with pytest.raises(ValueError, match="airspeed of 100.1 m/s"):
         env.reset(seed=0, options={"initial_state": state(u=96.1), "wind_ned": wind})
+
+
+def test_termination_is_the_3d_distance_from_the_station_and_the_tilt_by_hand():
+    """The compiled check: beyond ``max_distance`` (5 m here) in 3-D from a station off the
+    origin, or ``|phi|``, ``|theta|`` beyond ``max_angle`` (0.5 rad); both bounds inclusive."""
+    from airship_gym.envs.kernels import ATTITUDE, OUT_OF_RANGE, RUNNING, termination_code
+
+    station = np.array([10.0, -20.0, -50.0])
+
+    def code(d, phi=0.0, theta=0.0):
+        x = np.zeros(12)
+        x[:3] = station + np.asarray(d, dtype=float)
+        x[3], x[4] = phi, theta
+        return termination_code(x, station, 5.0, 0.5)
+
+    for d in ((3.0, 4.0, 0.0), (0.0, 3.0, -4.0), (4.0, 0.0, 3.0), (2.0, 2.0, 2.0)):
+        assert code(d) == RUNNING, d  # |d| = 5 exactly, or 3.46
+    for d in ((0.0, 5.01, 0.0), (-5.01, 0.0, 0.0), (0.0, 0.0, -5.01), (3.0, 3.0, 2.9)):
+        assert code(d) == OUT_OF_RANGE, d  # one axis alone, or 5.14 m in 3-D
+    assert code((0.0, 0.0, 0.0), phi=0.5, theta=-0.5) == RUNNING
+    assert code((0.0, 0.0, 0.0), phi=-0.51) == ATTITUDE
+    assert code((0.0, 0.0, 0.0), theta=0.51) == ATTITUDE
+    assert code((0.0, 6.0, 0.0), theta=0.51) == OUT_OF_RANGE  # the distance is checked first

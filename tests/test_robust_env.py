@@ -154,6 +154,9 @@ def test_sensor_noise_has_the_documented_standard_deviations():
     np.testing.assert_allclose(noise.std(axis=0), sd, rtol=0.05)
     np.testing.assert_allclose(noise.mean(axis=0), 0.0, atol=4 * sd.max() / math.sqrt(4000))
     np.testing.assert_array_equal(obs[:, 14:], np.broadcast_to(clean[14:], (4000, 7)))
+    # every entry its own normal: the 91 correlations within 4.4 sampling errors (1/sqrt(4000))
+    corr = np.corrcoef(noise.T)
+    assert np.abs(corr - np.eye(14)).max() < 0.07
 
 
 def test_sensor_noise_leaves_the_dynamics_and_reward_alone():

@@ -538,6 +538,28 @@ def test_a_complete_policy_loads_and_acts_like_the_shipped_one(tmp_path):
     pol.check_env(StationKeepingEnv(integrator=True))  # a v0 policy flies in a v1 env
 
 
+def test_a_normalizer_with_a_constant_entry_loads_and_a_negative_variance_does_not(tmp_path):
+    """A zero variance is a legitimate statistic (an entry that never moved: the normalizer's
+    epsilon keeps it finite); a negative or non-finite one only comes from a damaged file."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from agents.policies import PPOPolicy
+
+    d = _policy_folder(tmp_path, ("model.zip", "config.yml"))
+    shipped = VecNormalize.load(str(PRETRAINED / "vecnormalize.pkl"),
+                                DummyVecEnv([StationKeepingEnv]))
+    obs, _ = StationKeepingEnv().reset(seed=3)
+    for var5, ok in ((0.0, True), (-1e-3, False), (np.nan, False), (np.inf, False)):
+        shipped.obs_rms.var[5] = var5
+        shipped.save(str(d / "vecnormalize.pkl"))
+        if ok:
+            pol = PPOPolicy.load(d, env=StationKeepingEnv())
+            assert pol.obs_var[5] == 0.0 and np.all(np.isfinite(pol.act(obs)))
+        else:
+            with pytest.raises(ValueError, match="statistics are not finite .or a variance"):
+                PPOPolicy.load(d)
+
+
 def test_a_policy_without_its_normalizer_does_not_load(tmp_path):
     from agents.policies import PPOPolicy
 

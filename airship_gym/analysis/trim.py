@@ -142,6 +142,33 @@ def _dcm(phi, theta, psi) -> np.ndarray:
     return np.array(core.dcm_ned_to_body(phi, theta, psi)).reshape(3, 3)
 
 
+def _box_jacobian(fun, y, lo, hi, h=1e-6) -> np.ndarray:
+    """Jacobian of ``fun`` at ``y`` in the box ``[lo, hi]``: central differences of step
+    ``h``, or second-order one-sided ones pointing into the box within ``h`` of a bound (the
+    model clips its actuators there, so a difference across the bound would be wrong)."""
+    f0 = None
+    cols = []
+    for j in range(y.size):
+        yp, ym = y.copy(), y.copy()
+        if y[j] - h < lo[j]:
+            if f0 is None:
+                f0 = fun(y)
+            yp[j] += h
+            ym[j] += 2 * h
+            cols.append((-3 * f0 + 4 * fun(yp) - fun(ym)) / (2 * h))
+        elif y[j] + h > hi[j]:
+            if f0 is None:
+                f0 = fun(y)
+            yp[j] -= h
+            ym[j] -= 2 * h
+            cols.append((3 * f0 - 4 * fun(yp) + fun(ym)) / (2 * h))
+        else:
+            yp[j] += h
+            ym[j] -= h
+            cols.append((fun(yp) - fun(ym)) / (2 * h))
+    return np.column_stack(cols)
+
+
 class _Problem:
     """The trim equations in scaled variables ``y = z / scale``.
 
@@ -196,27 +223,7 @@ class _Problem:
 
     def jac(self, fun, y, h=1e-6) -> np.ndarray:
         """Jacobian of ``fun`` at ``y``: central, or one-sided (inward) within ``h`` of a bound."""
-        f0 = None
-        cols = []
-        for j in range(y.size):
-            yp, ym = y.copy(), y.copy()
-            if y[j] - h < self.lo[j]:
-                if f0 is None:
-                    f0 = fun(y)
-                yp[j] += h
-                ym[j] += 2 * h
-                cols.append((-3 * f0 + 4 * fun(yp) - fun(ym)) / (2 * h))
-            elif y[j] + h > self.hi[j]:
-                if f0 is None:
-                    f0 = fun(y)
-                yp[j] -= h
-                ym[j] -= 2 * h
-                cols.append((3 * f0 - 4 * fun(yp) + fun(ym)) / (2 * h))
-            else:
-                yp[j] += h
-                ym[j] -= h
-                cols.append((fun(yp) - fun(ym)) / (2 * h))
-        return np.column_stack(cols)
+        return _box_jacobian(fun, y, self.lo, self.hi, h)
 
     def effort(self, y) -> float:
         return float(0.5 * np.sum(self.cost * np.asarray(y) ** 2))
@@ -587,23 +594,7 @@ def _envelope_cached(params, formulation, aerodynamics, beta) -> tuple[float, np
         return prob.g(yu[:-1], unit * (yu[-1] * U_SCALE))
 
     def jac(yu):
-        cols = []
-        for j in range(yu.size):
-            h = 1e-6
-            yp, ym = yu.copy(), yu.copy()
-            if yu[j] - h < lo[j]:
-                yp[j] += h
-                ym[j] += 2 * h
-                cols.append((-3 * g(yu) + 4 * g(yp) - g(ym)) / (2 * h))
-            elif yu[j] + h > hi[j]:
-                yp[j] -= h
-                ym[j] -= 2 * h
-                cols.append((3 * g(yu) - 4 * g(yp) + g(ym)) / (2 * h))
-            else:
-                yp[j] += h
-                ym[j] -= h
-                cols.append((g(yp) - g(ym)) / (2 * h))
-        return np.column_stack(cols)
+        return _box_jacobian(g, yu, lo, hi)
 
     # Maximize U; the effort term (tiny weight) keeps the redundant actuators determined.
     def fun(yu):
