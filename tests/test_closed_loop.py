@@ -544,6 +544,13 @@ def test_a_wind_without_a_trim_is_reported_not_raised():
     assert e["open_loop"]["poles"] == [] and e["open_loop"]["controllable_rank"] is None
     assert e["policy"]["status"] == "no equilibrium"
     assert any(r.startswith("no open-loop station-keeping trim") for r in e["policy"]["reasons"])
+    # the loop starts nose into the wind: heading 0 for a wind from the north, 90 deg for
+    # one from the east, at the station, level, at rest
+    for wind, psi in (((-20.0, 0.0, 0.0), 0.0), ((0.0, -20.0, 0.0), math.pi / 2),
+                      ((0.0, 20.0, 1.0), -math.pi / 2)):
+        e = check_policy(ConstantPolicy([-1, -1, 0, 0, 0, 0, 0]), [WindCase(20.0, "x", wind)],
+                         settle_seconds=1)["cases"][0]["open_loop"]
+        assert "trim_error" in e and e["trim_state"] == [0.0] * 5 + [psi] + [0.0] * 6
 
 
 def test_calm_air_reports_saturation_and_the_heading_symmetry(lqr):

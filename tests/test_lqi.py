@@ -323,6 +323,29 @@ def test_the_error_limits_scale_the_horizontal_offset_and_clip_the_rest_by_hand(
     assert dx[0, 0] == 6.0  # the input is not changed
 
 
+def test_the_lqi_gain_is_the_riccati_gain_of_bryson_s_weights(lqi):
+    """At the 3 m/s grid point (stabilizable): ``K = R^-1 B_a' P`` with ``P`` the solution of
+    the continuous Riccati equation for ``Q = diag(1 / [state scales, integral scales]^2)``
+    and ``R = diag(1 / input scales^2)``, the scales written out here; the schedule stores
+    exactly that gain, split into ``K`` and ``K_i``."""
+    from scipy.linalg import solve_continuous_are
+
+    from agents.lqr import lqi_gain
+
+    s = lqi.schedule
+    i = _grid(s, 3.0)
+    state = np.array([2.0, 2.0, 1.0, 0.15, 0.15, 0.3, 0.5, 0.5, 0.5, 0.2, 0.2, 0.2])
+    integral = np.array([50.0, 50.0, 20.0])
+    inputs = np.array([8.0, 8.0, 0.3, 0.3, 0.3, 3.0])
+    Aa, Ba = augment(s.A[i], s.B[i])
+    Q, R = np.diag(1.0 / np.concatenate([state, integral]) ** 2), np.diag(1.0 / inputs ** 2)
+    P = solve_continuous_are(Aa, Ba, Q, R)
+    K = np.linalg.solve(R, Ba.T @ P)
+    np.testing.assert_allclose(lqi_gain(s.A[i], s.B[i]), K, rtol=1e-8, atol=1e-10)
+    np.testing.assert_allclose(np.concatenate([s.K[i], s.K_i[i]], axis=1), K, rtol=1e-8,
+                               atol=1e-10)
+
+
 def test_bad_memory_raises_value_error_naming_the_argument(lqi, lqr):
     for bad in ([1.0, 2.0], np.zeros((3, 2)), [1.0, np.nan, 0.0], [np.inf, 0, 0], "abc",
                 [[1.0, 2.0, 3.0, 4.0]]):

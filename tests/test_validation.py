@@ -74,6 +74,23 @@ def test_number_ranges_are_stated_in_the_message():
         check_real(10**400, "x")
 
 
+@pytest.mark.parametrize("low_open, high_open", [(False, False), (True, False), (False, True),
+                                                 (True, True)])
+def test_each_end_of_a_range_is_open_or_closed_as_asked(low_open, high_open):
+    """At exactly 0 and 90 (the env's max_angle_deg is (0, 90)): a closed end accepts its
+    bound, an open one refuses it; just inside is always accepted."""
+    kw = {"low": 0.0, "high": 90.0, "low_open": low_open, "high_open": high_open}
+    for bound, is_open in ((0.0, low_open), (90.0, high_open)):
+        if is_open:
+            with pytest.raises(ValueError, match=f"got {bound:g}"):
+                check_real(bound, "a", **kw)
+        else:
+            assert check_real(bound, "a", **kw) == bound
+    assert check_real(1e-9, "a", **kw) == 1e-9 and check_real(90.0 - 1e-9, "a", **kw) < 90.0
+    with pytest.raises(ValueError, match=r"max_angle_deg must be .* in \(0, 90\), got 90"):
+        StationKeepingEnv(max_angle_deg=90.0)
+
+
 def test_complex_arrays_are_refused_not_cast():
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no ComplexWarning: nothing is cast
