@@ -61,8 +61,8 @@ from airship_gym.envs import ENV_ID
 from .io import append_jsonl, atomic_write, atomic_write_json, atomic_write_text, atomic_write_yaml
 
 __all__ = ["TrainResult", "find_checkpoint", "from_zoo", "load_hyperparams", "make_model",
-           "make_training_env", "policy_class", "save_checkpoint", "train", "ACTIVATIONS",
-           "POLICIES"]
+           "make_training_env", "policy_class", "save_checkpoint", "train",
+           "update_threads_callback", "ACTIVATIONS", "POLICIES"]
 
 log = logging.getLogger(__name__)
 
@@ -782,6 +782,25 @@ def _checkpoint_callback(progress: _Progress, every: int, rng: dict | None):
     return Checkpoints()
 
 
+def update_threads_callback(n: int):
+    """Runs the update on ``n`` torch threads and the rollout on one: set at the rollout's end
+    (after every other callback's end of rollout) and put back at the next rollout's start."""
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class UpdateThreads(BaseCallback):
+        def _on_step(self) -> bool:
+            return True
+
+        def _on_rollout_end(self) -> None:
+            torch.set_num_threads(n)
+
+        def _on_rollout_start(self) -> None:
+            torch.set_num_threads(1)
+
+    return UpdateThreads()
+
+
 def _eval_callback(run_dir: Path, every: int, suite: str, env_kwargs: dict, results: list):
     from .eval_lib import evaluate_policy_on_suite
     from .policies import PPOPolicy
@@ -915,7 +934,10 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
     progress_bar : bool
         Show SB3's progress bar.
     torch_threads : int
-        ``torch.set_num_threads`` during training.
+        Torch threads of the update (the gradient steps on minibatches of thousands of
+        samples); the rollout's forward passes, on one observation per environment, run on
+        one thread, which is faster for them on a small CPU (``scripts/benchmark.py``'s
+        training rows measure both).
     command : str, optional
         The command line recorded in ``command.txt`` (default: ``sys.argv``).
     verbose : int
@@ -951,6 +973,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
     total_timesteps = _int_arg("total_timesteps", total_timesteps, allow_none=True)
     checkpoint_every = _int_arg("checkpoint_every", checkpoint_every)
     eval_every = _int_arg("eval_every", eval_every, allow_none=True)
+    torch_threads = _int_arg("torch_threads", torch_threads)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"seed must be an integer, got {seed!r}")
     cfg_path = run_dir / "config.yml"
@@ -1003,7 +1026,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
         cfg = {"env_id": env_id, "seed": seed, "total_timesteps": total, "hyperparams": hp}
         progress = _Progress(run_dir, total, [], [])
         try:
-            torch.set_num_threads(int(torch_threads))
+            torch.set_num_threads(1)
             venv = make_training_env(hp, seed)
             model = make_model(hp, venv, seed, tensorboard_log=str(run_dir / "tb"),
                                verbose=verbose)
@@ -1011,7 +1034,8 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
             atomic_write_yaml(cfg_path, cfg)
             _record_start(run_dir, command, first=True)
             return _run(run_dir, model, venv, progress, None, None, seed, checkpoint_every,
-                        eval_every, eval_suite, hp, progress_bar, [])
+                        eval_every, eval_suite, hp, progress_bar, [],
+                        torch_threads=int(torch_threads))
         except BaseException:
             if not progress.committed:
                 _undo_start(run_dir, created, before)
@@ -1075,7 +1099,7 @@ def _resume(run_dir, cfg, hp, seed, total, new_total, checkpoint_every, eval_eve
     removed = _clean_run_dir(run_dir, None if manifest is None else manifest["timesteps"])
     if removed:
         log.info("removed what interrupted writes left: %s", ", ".join(removed))
-    torch.set_num_threads(int(torch_threads))
+    torch.set_num_threads(1)
     rng = None
     if manifest is None:
         log.info("%s has no checkpoint: training from 0 timesteps with its config.yml", run_dir)
@@ -1104,11 +1128,13 @@ def _resume(run_dir, cfg, hp, seed, total, new_total, checkpoint_every, eval_eve
     _record_start(run_dir, command, first=False)
     return _run(run_dir, model, venv, progress, resumed_from, rng, seed, checkpoint_every,
                 eval_every, eval_suite, hp, progress_bar, skipped,
-                checkpoint=None if manifest is None else _manifest_name(resumed_from))
+                checkpoint=None if manifest is None else _manifest_name(resumed_from),
+                torch_threads=int(torch_threads))
 
 
 def _run(run_dir, model, venv, progress, resumed_from, rng, seed, checkpoint_every,
-         eval_every, eval_suite, hp, progress_bar, skipped, checkpoint=None) -> TrainResult:
+         eval_every, eval_suite, hp, progress_bar, skipped, checkpoint=None,
+         torch_threads: int = 1) -> TrainResult:
     """Train ``model`` to ``progress.total``, then write the final files."""
     callbacks = [_checkpoint_callback(progress, checkpoint_every, rng)]
     if hp.get("uncertainty_ramp"):
@@ -1118,13 +1144,21 @@ def _run(run_dir, model, venv, progress, resumed_from, rng, seed, checkpoint_eve
     if eval_every:
         callbacks.append(_eval_callback(run_dir, eval_every, eval_suite,
                                         hp.get("env_kwargs", {}), progress.evaluations))
+    if torch_threads > 1:
+        callbacks.append(update_threads_callback(int(torch_threads)))
     start = int(model.num_timesteps)
     remaining = progress.total - start
     if remaining > 0:
         log.info("training from %s to %s timesteps", f"{start:,}", f"{progress.total:,}")
         progress.begin(start)
-        model.learn(remaining, callback=callbacks, reset_num_timesteps=resumed_from is None,
-                    progress_bar=progress_bar, tb_log_name="ppo")
+        try:
+            model.learn(remaining, callback=callbacks, reset_num_timesteps=resumed_from is None,
+                        progress_bar=progress_bar, tb_log_name="ppo")
+        finally:
+            if torch_threads > 1:  # the last update leaves its thread count set
+                import torch
+
+                torch.set_num_threads(1)
         progress.finish(int(model.num_timesteps))
         progress.checkpoint(model)
     else:

@@ -28,6 +28,16 @@ def _fmt(rate: float) -> str:
     return f"{rate:,.0f}"
 
 
+def _fresh(fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` in a new process: the thread pools the rows before it leave
+    behind (numba's, the vector env's) slowed a training on two torch threads 2.5x."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(fn, *args, **kwargs).result()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 repeats instead of 7")
@@ -55,12 +65,18 @@ def main(argv=None) -> int:
 
     train_rows = []
     if not args.no_training:
-        base = B.bench_ppo_pendulum_default()
-        ours = B.bench_ppo_station_keeping()
-        train_rows = [("SB3 PPO, default settings, Pendulum-v1, 1 env (baseline)", base, None),
-                      ("PPO, agents/hyperparams/ppo.yml, StationKeeping-v0 batched "
-                       f"(env: {100 * ours['env_share']:.0f} % of wall time)", ours["fps"],
-                       ours["fps"] / base)]
+        base = _fresh(B.bench_ppo_pendulum_default)
+        train_rows = [("SB3 PPO, default settings, Pendulum-v1, 1 env (baseline)", base, None)]
+        layouts = [("", 1, None), (", update on 2 threads", 2, None),
+                   (", 128 airships x 64 steps", 1, {"n_envs": 128, "n_steps": 64}),
+                   (", 128 airships x 64 steps, update on 2 threads", 2,
+                    {"n_envs": 128, "n_steps": 64})]
+        for what, threads, overrides in layouts:
+            ours = _fresh(B.bench_ppo_station_keeping, torch_threads=threads,
+                          overrides=overrides)
+            train_rows.append((f"PPO, agents/hyperparams/ppo.yml{what}, StationKeeping-v0 "
+                               f"batched (env: {100 * ours['env_share']:.0f} % of wall time)",
+                               ours["fps"], ours["fps"] / base))
 
     print(f"airship_gym benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
           f"numba {numba.__version__}, {os.cpu_count()} CPUs, "

@@ -74,7 +74,9 @@ def main(argv=None) -> int:
     ap.add_argument("--eval-every", type=_count_or_zero, default=2_000_000,
                     help="timesteps between smoke-suite evaluations (0: none)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--torch-threads", type=int, default=1)
+    ap.add_argument("--torch-threads", type=int, default=1,
+                    help="torch threads of the update (the rollout runs on one); more than one "
+                         "only with the machine to itself")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     try:

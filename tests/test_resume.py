@@ -346,6 +346,47 @@ def test_timesteps_that_are_not_a_positive_count_are_refused(tmp_path, capsys, v
     assert not run.exists()
 
 
+def test_the_update_runs_on_the_asked_threads_and_the_rollout_on_one(tmp_path, monkeypatch):
+    """``torch_threads`` is the update's thread count; the rollout's forward passes (one
+    observation per airship) run on one thread, and so does whatever follows the run."""
+    import torch
+
+    from agents.smooth_ppo import SmoothPPO
+
+    seen = {"update": [], "rollout": []}
+    update, collect = SmoothPPO.train, SmoothPPO.collect_rollouts
+
+    def train_spy(self):
+        seen["update"].append(torch.get_num_threads())
+        update(self)
+
+    def collect_spy(self, env, callback, rollout_buffer, n_rollout_steps):
+        if not hasattr(callback, "_spied"):  # the same callback list every rollout
+            def step_spy(*args, _step=callback.on_step):
+                seen["rollout"].append(torch.get_num_threads())
+                return _step(*args)
+            callback.on_step, callback._spied = step_spy, True
+        return collect(self, env, callback, rollout_buffer, n_rollout_steps)
+
+    monkeypatch.setattr(SmoothPPO, "train", train_spy)
+    monkeypatch.setattr(SmoothPPO, "collect_rollouts", collect_spy)
+    before = torch.get_num_threads()
+    try:
+        res = _train(tmp_path / "run", total_timesteps=3 * ROLLOUT, torch_threads=2)
+        assert res.n_updates == 3 * UPDATES_PER_ROLLOUT
+        assert seen["update"] == [2, 2, 2]
+        assert len(seen["rollout"]) == 3 * ROLLOUT // TINY_HP["n_envs"]
+        assert set(seen["rollout"]) == {1}
+        assert torch.get_num_threads() == 1
+        for bad in (0, -1, 1.5, True, "2"):
+            with pytest.raises(ValueError, match=f"torch_threads must be a positive integer, "
+                                                 f"got {bad!r}"):
+                _train(tmp_path / f"bad{bad}", torch_threads=bad)
+            assert not (tmp_path / f"bad{bad}").exists()
+    finally:
+        torch.set_num_threads(before)
+
+
 # ----------------------------------------------------------------------------- SIGKILL
 def _launch(run: Path, resume: bool, total: int):
     cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--run-dir", str(run),

@@ -21,17 +21,27 @@ def bench_ppo_pendulum_default(timesteps: int = 16384, seed: int = 0,
     return model.num_timesteps / (time.perf_counter() - t0)
 
 
-def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
-                              torch_threads: int = 1) -> dict[str, float]:
+def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0, torch_threads: int = 1,
+                              overrides: dict | None = None) -> dict[str, float]:
     """Timesteps/s of PPO with ``agents/hyperparams/ppo.yml`` on the batched env (as
     ``scripts/train.py`` runs it, smoothness phase included), and the share of wall time spent
-    stepping the environment."""
+    stepping the environment.
+
+    ``torch_threads`` is the update's thread count, the rollout running on one (as
+    ``scripts/train.py --torch-threads`` does); ``overrides`` replace keys of the
+    hyperparameters (``n_envs``, ``n_steps``).
+    """
     import torch
 
-    from agents.train_lib import load_hyperparams, make_model, make_training_env
+    from agents.train_lib import (
+        load_hyperparams,
+        make_model,
+        make_training_env,
+        update_threads_callback,
+    )
 
-    torch.set_num_threads(torch_threads)
-    hp = load_hyperparams()
+    torch.set_num_threads(1)
+    hp = load_hyperparams(overrides=overrides)
     venv = make_training_env(hp, seed)
     inner = venv.venv.venv  # VecNormalize -> VecMonitor -> batched env
     spent = [0.0]
@@ -45,8 +55,12 @@ def bench_ppo_station_keeping(timesteps: int = 262144, seed: int = 0,
 
     inner.step_wait = timed
     model = make_model(hp, venv, seed)
+    callback = update_threads_callback(torch_threads) if torch_threads > 1 else None
     t0 = time.perf_counter()
-    model.learn(timesteps)
+    try:
+        model.learn(timesteps, callback=callback)
+    finally:
+        torch.set_num_threads(1)
     wall = time.perf_counter() - t0
     venv.close()
     return {"fps": model.num_timesteps / wall, "env_share": spent[0] / wall}
