@@ -101,6 +101,7 @@ from airship_gym.envs.observation import OBS_NAMES, observe64
 from airship_gym.simulation.simulator import substeps_for
 
 __all__ = ["ClosedLoop", "WindCase", "default_sweep", "check_policy", "discrete_poles_to_s",
+           "SETTLE_SECONDS",
            "participation", "memory_size", "analyse_loop", "damping_criterion", "summary_table",
            "plot_pole_maps"]
 
@@ -114,6 +115,8 @@ NO_EQUILIBRIUM = 1e-5
 MIN_AIRSHIP_SHARE = 0.1
 #: Directions of the sweep: the wind blows *from* this bearing relative to the initial
 #: heading (north). The observation is yaw-symmetric, so all directions should agree.
+#: Time the loop is simulated from the open-loop trim before its equilibrium is polished, s.
+SETTLE_SECONDS = 300.0
 DIRECTIONS = {"headwind": 0.0, "quartering": 45.0, "crosswind": 90.0}
 #: Degree of freedom of each airship state (state order of STATE_NAMES).
 AIRSHIP_DOFS = ("surge", "sway", "heave", "roll", "pitch", "heading") * 2
@@ -356,7 +359,7 @@ class ClosedLoop:
         return np.concatenate([(self.phi(x, a) - x) / self.dt, a - a_new,
                                (m_new - m) / self.dt])
 
-    def equilibrium(self, z0, settle_seconds: float = 300.0) -> dict[str, Any]:
+    def equilibrium(self, z0, settle_seconds: float = SETTLE_SECONDS) -> dict[str, Any]:
         """Settle from ``z0``, then polish; returns ``z``, residual norms and the offset."""
         nx = self.n_plant
         steps = int(round(settle_seconds / self.dt))
@@ -535,7 +538,7 @@ def _open_loop(model: AirshipModel, wind) -> dict[str, Any]:
             "trim_error": None, **_open_loop_at(model, tr.state, tr.action, wind)}
 
 
-def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = 300.0,
+def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = SETTLE_SECONDS,
                  verify_seconds: float = 20.0) -> dict[str, Any]:
     """Equilibrium, poles, modes, the open loop held there and the linearization check."""
     eq = loop.equilibrium(z0, settle_seconds)
@@ -746,7 +749,7 @@ def _one_torch_thread():
 
 
 def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipModel | None = None,
-                 lqr=None, dt: float = 0.1, settle_seconds: float = 300.0,
+                 lqr=None, dt: float = 0.1, settle_seconds: float = SETTLE_SECONDS,
                  progress: bool = False, loop_class=None) -> dict[str, Any]:
     """Run the closed-loop pole check of ``policy`` (and of ``lqr``, if given) over ``cases``.
 
@@ -801,8 +804,9 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
         out = [_check_case(case, policy, lqr, model, dt, settle_seconds, loop_class)
                for case in it]
     statuses = [e["policy"]["status"] for e in out]
-    return {"policy": getattr(policy, "name", "policy"), "dt": dt, "model": _describe(model),
-            "cases": out, "state_names": list(STATE_NAMES), "summary": {
+    return {"policy": getattr(policy, "name", "policy"), "dt": dt,
+            "settle_seconds": float(settle_seconds), "model": _describe(model), "cases": out,
+            "state_names": list(STATE_NAMES), "summary": {
                 "passed": statuses.count("pass"), "failed": statuses.count("fail"),
                 "saturated": statuses.count("saturated"),
                 "no_equilibrium": statuses.count("no equilibrium"), "winds": len(out),

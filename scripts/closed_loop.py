@@ -19,7 +19,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.closed_loop import check_policy, default_sweep, plot_pole_maps, summary_table
+from agents.closed_loop import (
+    SETTLE_SECONDS,
+    check_policy,
+    default_sweep,
+    plot_pole_maps,
+    summary_table,
+)
 from agents.env_loop import env_loop_class, loop_kwargs
 from agents.io import atomic_write_json, atomic_write_text
 from agents.policies import load_policy
@@ -72,7 +78,8 @@ def main(argv=None) -> int:
     ap.add_argument("--wind-max", type=float, default=5.0, help="the training maximum, m/s")
     ap.add_argument("--step", type=float, default=1.0,
                     help="wind step of the sweep, m/s (> 0, at most --wind-max)")
-    ap.add_argument("--settle", type=float, default=300.0, help="settling time, s (>= 0.1)")
+    ap.add_argument("--settle", type=float, default=SETTLE_SECONDS,
+                    help="settling time, s (>= 0.1)")
     ap.add_argument("--heaviness", type=float, default=0.0, help="(m - m_B) / m_B of the airship")
     ap.add_argument("--a-z-scale", type=float, default=1.0, help="factor on the CG offset a_z")
     ap.add_argument("--formulation", default="kirchhoff", choices=["kirchhoff", "paper"])

@@ -69,6 +69,18 @@ def test_wind_estimate_from_air_data_is_exact_in_heading_axes():
         np.testing.assert_allclose(d["airspeed"][0], x[6:9] - S @ wind, atol=1e-9)
 
 
+
+@pytest.mark.parametrize("sine", [1.05, -1.05, 1.0, -1.0])
+def test_noisy_attitude_sines_beyond_one_decode_as_ninety_degrees(sine):
+    """Sensor noise can put an observed sine of roll or pitch past +/-1: each decodes as
+    +/-90 deg (the sine clipped to [-1, 1]), never NaN, and the rotation stays a rotation."""
+    obs = np.zeros(21)
+    obs[6] = obs[7] = sine
+    d = decode_observation(obs)
+    assert d["phi"][0] == d["theta"][0] == math.copysign(math.pi / 2, sine)
+    R = d["R_hb"][0]
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-12) and np.all(np.isfinite(d["wind_h"]))
+
 def test_virtual_inputs_round_trip_and_never_push_backwards():
     u = np.array([3.0, 3.0, 0.4, 0.1, -0.2, 0.05, 1.5])
     np.testing.assert_allclose(virtual_to_physical(physical_to_virtual(u)), u, atol=1e-12)

@@ -628,3 +628,37 @@ def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkey
     for a in axes:
         drawn = np.concatenate([c.get_offsets() for c in a.collections])
         np.testing.assert_array_equal(drawn, [[-0.5, 1.0]])
+
+
+def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(design, monkeypatch,
+                                                                              tmp_path):
+    """The loop is simulated 300 s from the trim before its equilibrium is polished (the
+    documented settling time): ``check_policy``'s default, in its report, and the default of
+    ``scripts/closed_loop.py --settle``."""
+    import importlib.util
+    from pathlib import Path
+
+    from agents.closed_loop import SETTLE_SECONDS
+
+    rep = check_policy(LinearPolicy(design, integrator=False), [CASE])
+    assert rep["settle_seconds"] == SETTLE_SECONDS == 300.0
+    assert rep["cases"][0]["policy"]["status"] == "pass"
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "closed_loop.py"
+    spec = importlib.util.spec_from_file_location("closed_loop_script", path)
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    asked = {}
+
+    class Asked(Exception):
+        pass
+
+    def spy(policy, cases, **kwargs):
+        asked.update(kwargs)
+        raise Asked
+
+    monkeypatch.setattr(script, "load_policy", lambda name, **kw: LinearPolicy(design))
+    monkeypatch.setattr(script, "check_policy", spy)
+    with pytest.raises(Asked):
+        script.main(["--policy", "linear", "--no-lqr", "--out", str(tmp_path / "out")])
+    assert asked["settle_seconds"] == 300.0

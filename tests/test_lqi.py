@@ -435,3 +435,31 @@ def test_evaluation_and_rollout_reset_the_policy_before_the_first_action(lqi):
 def test_load_policy_builds_the_lqi():
     p = load_policy("lqi", wind_max=1.0)
     assert isinstance(p, LQIPolicy) and p.name == "lqi" and p.memory_size == 3
+
+
+def test_the_default_designs_cover_the_env_s_default_winds(monkeypatch):
+    """``LQRPolicy.design()``, ``LQIPolicy.design()`` and ``design_schedule()`` trim up to the
+    default env's ``wind_max`` (5 m/s) on 0.5 m/s steps: the baselines are designed for the
+    winds the default episodes draw."""
+    import inspect
+
+    import agents.lqr as lqr_module
+    from airship_gym.envs import StationKeepingEnv
+
+    class Asked(Exception):
+        pass
+
+    asked = []
+
+    def spy(model=None, wind_max=None, step=None):
+        asked.append((wind_max, step))
+        raise Asked
+
+    want = (StationKeepingEnv().config.wind_max, 0.5)
+    sig = inspect.signature(lqr_module.design_schedule).parameters
+    assert (sig["wind_max"].default, sig["step"].default) == want
+    monkeypatch.setattr(lqr_module, "design_schedule", spy)
+    for cls in (LQRPolicy, LQIPolicy):
+        with pytest.raises(Asked):
+            cls.design()
+    assert asked == [want, want]

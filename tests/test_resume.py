@@ -387,6 +387,16 @@ def test_the_update_runs_on_the_asked_threads_and_the_rollout_on_one(tmp_path, m
         torch.set_num_threads(before)
 
 
+
+def test_training_is_quiet_by_default_and_speaks_at_verbose_one(tmp_path, capsys):
+    """``train`` prints nothing of SB3's by default (the progress is logged and the figures are
+    in the run folder); ``verbose=1`` gives SB3's device line and its rollout tables."""
+    _train(tmp_path / "quiet", total_timesteps=ROLLOUT)
+    assert capsys.readouterr().out == ""
+    _train(tmp_path / "loud", total_timesteps=ROLLOUT, verbose=1)
+    out = capsys.readouterr().out
+    assert "Using cpu device" in out and "total_timesteps" in out
+
 # ----------------------------------------------------------------------------- SIGKILL
 def _launch(run: Path, resume: bool, total: int):
     cmd = [sys.executable, str(ROOT / "scripts" / "train.py"), "--run-dir", str(run),

@@ -731,3 +731,23 @@ def test_a_good_command_line_reaches_the_work(scripts, tmp_path):
     env = gym.make("airship_gym/StationKeeping-v0", wind_max=13.0, wind_vertical_max=2.0)
     env.reset(seed=0)
     assert np.isfinite(env.step(env.action_space.sample())[1])
+
+
+@pytest.mark.parametrize("wind_max", [5.0, 13.0])
+def test_the_turbulence_bound_is_the_intensity_at_wind_max_exactly(wind_max):
+    """A configuration's turbulence is judged at the mean wind ``wind_max`` along one axis:
+    the scale that puts its largest sigma 1e-4 under a third of the holdable wind is accepted,
+    1e-4 over it refused (sigma grows with the mean wind, so judging it at any other wind
+    moves the edge by more than that)."""
+    from airship_gym.simulation.wind import turbulence_from_spec
+
+    edge = Envelope.of(AirshipParams.as800()).turbulence_sigma
+    unit = float(np.max(turbulence_from_spec(1.0, (wind_max, 0.0, 0.0)).sigma))
+    for f, ok in ((1.0 - 1e-4, True), (1.0 + 1e-4, False)):
+        scale = f * edge / unit
+        if ok:
+            StationKeepingEnv(wind_max=wind_max, turbulence=scale)
+        else:
+            with pytest.raises(ValueError, match=f"turbulence at wind_max = {wind_max} m/s has "
+                                                 f"an intensity of {f * edge:.3g} m/s"):
+                StationKeepingEnv(wind_max=wind_max, turbulence=scale)
