@@ -208,6 +208,17 @@ def test_approximations_differ_only_by_the_neglected_terms(wind):
         assert n["n_uq"] == pytest.approx(np.linalg.inv(M_av)[0, 2], rel=1e-14)
 
 
+def test_the_hover_trim_is_in_still_air_by_default():
+    """``trim_hover(model)`` is the hover in still air: no wind, at rest, the same trim as
+    with the calm wind given."""
+    m = ag.AirshipModel()
+    t, still = trim_hover(m), trim_hover(m, (0.0, 0.0, 0.0))
+    assert not t.wind_ned.any() and not t.state[6:12].any()
+    assert not np.asarray(t.info["ground_velocity_ned"]).any()
+    np.testing.assert_array_equal(t.state, still.state)
+    np.testing.assert_array_equal(t.action, still.action)
+
+
 # ----------------------------------------------------------------------------- formulations
 @pytest.mark.parametrize("aero", [False, True], ids=["no aero", "full aero"])
 def test_kirchhoff_hover_poles_do_not_move_with_any_constant_wind(aero):

@@ -321,6 +321,29 @@ def test_the_start_offset_is_uniform_over_a_disc_and_an_interval():
     assert not x[:, [3, 4, 9, 10, 11]].any()
 
 
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_each_episode_is_its_first_eight_uniforms_by_hand(seed):
+    """The wind and the start of an episode from the generator's first uniforms ``z``:
+    speed ``W z0``, direction ``pi (2 z1 - 1)``, vertical ``V_w (2 z2 - 1)``; the start at
+    ``R sqrt(z3)`` from the station on the bearing ``pi (2 z4 - 1)`` (north ``cos``, east
+    ``sin``), ``V (2 z5 - 1)`` down, heading ``pi (2 z6 - 1)``; no drift when
+    ``z7 >= drift_probability``. A station off the origin carries the start with it."""
+    W, Vw, R, V = 4.0, 0.5, 8.0, 2.0
+    station = np.array([30.0, -20.0, -5.0])
+    config = EpisodeConfig(wind_max=W, wind_vertical_max=Vw, offset_horizontal=R,
+                           offset_vertical=V, drift_probability=0.0)
+    z = np.random.default_rng(seed).random(config.n_uniforms)
+    ep = sample_episode(np.random.default_rng(seed), config, station=tuple(station))
+    d, b = math.pi * (2 * z[1] - 1), math.pi * (2 * z[4] - 1)
+    np.testing.assert_allclose(ep.wind_ned, [W * z[0] * math.cos(d), W * z[0] * math.sin(d),
+                                             Vw * (2 * z[2] - 1)], rtol=0, atol=1e-14)
+    rho = R * math.sqrt(z[3])
+    want = np.zeros(12)
+    want[:3] = station + [rho * math.cos(b), rho * math.sin(b), V * (2 * z[5] - 1)]
+    want[5] = math.pi * (2 * z[6] - 1)
+    np.testing.assert_allclose(ep.initial_state, want, rtol=0, atol=1e-12)
+
 def test_the_env_draws_its_start_from_its_own_offsets():
     """The vector env's 4,000 resets (the env's sampler, each row its own generator)."""
     from airship_gym.envs.vector import StationKeepingVectorEnv

@@ -274,3 +274,33 @@ def test_ppo_trains_on_the_adapter_under_vecnormalize_and_vecmonitor():
     assert model.num_timesteps == 512
     assert len(model.ep_info_buffer) >= 4  # VecMonitor saw finished episodes
     assert venv.obs_rms.count > 500
+
+
+def test_the_render_snapshots_are_the_rows_state_clock_and_distance():
+    """What the vector env hands its renderer for each rendered row after k steps: the row's
+    state, station and wind of the step, its clock ``k dt`` and its distance; the renderer
+    swapped for a recorder, so no display library is needed."""
+    from airship_gym.envs.vector import StationKeepingVectorEnv
+
+    class Recorder:
+        def __init__(self):
+            self.snaps = []
+
+        def render(self, snap):
+            self.snaps.append(snap)
+            return np.zeros((2, 2, 3), np.uint8)
+
+    venv = StationKeepingVectorEnv(num_envs=3, render_mode="rgb_array", render_envs=2)
+    venv.reset(seed=5)
+    venv._renderer = rec = Recorder()
+    k = 7
+    for _ in range(k):
+        _, _, _, _, info = venv.step(np.zeros((3, 7), np.float32))
+    frames = venv.render()
+    assert len(frames) == 2 and len(rec.snaps) == 2
+    for i, snap in enumerate(rec.snaps):
+        assert snap.time == pytest.approx(k * venv.template.dt, rel=1e-15)
+        assert snap.distance == pytest.approx(info["distance"][i], rel=1e-12)
+        np.testing.assert_array_equal(snap.state, venv.states[i])
+        np.testing.assert_array_equal(snap.wind_ned, info["wind_ned"][i])
+        assert len(snap.trail) == k + 1
