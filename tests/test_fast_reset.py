@@ -291,3 +291,23 @@ def test_uniform_is_centred_on_its_53_bit_grid_and_never_zero():
     state = np.array([(2 ** 64 - golden) % 2 ** 64], dtype=np.uint64)
     assert rng.uniform(state) == 2.0 ** -54
     assert int(state[0]) == 0   # advanced by the golden gamma
+
+
+def test_the_generator_is_splitmix64_to_its_published_outputs():
+    """The compiled generator is SplitMix64: seeded with 1234567, its first five outputs are
+    the test vector published for that seed (reproduced by the integer recursion written out
+    here too), and its uniforms are the next outputs' top 53 bits, centred."""
+    want = [6457827717110365317, 3203168211198807973, 9817491932198370423,
+            4593380528125082431, 16408922859458223821]
+    mask, s, ref = 2 ** 64 - 1, 1234567, []
+    for _ in range(8):
+        s = (s + 0x9E3779B97F4A7C15) & mask
+        z = ((s ^ (s >> 30)) * 0xBF58476D1CE4E5B9) & mask
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & mask
+        ref.append(z ^ (z >> 31))
+    assert ref[:5] == want
+    state = np.zeros(1, dtype=np.uint64)
+    rng.seed_state(state, 1234567)
+    assert [int(rng._next(state)) for _ in range(5)] == want
+    assert [rng.uniform(state) for _ in range(3)] == [((r >> 11) + 0.5) / 2.0 ** 53
+                                                       for r in ref[5:]]

@@ -751,3 +751,20 @@ def test_the_turbulence_bound_is_the_intensity_at_wind_max_exactly(wind_max):
             with pytest.raises(ValueError, match=f"turbulence at wind_max = {wind_max} m/s has "
                                                  f"an intensity of {f * edge:.3g} m/s"):
                 StationKeepingEnv(wind_max=wind_max, turbulence=scale)
+
+
+@pytest.mark.parametrize("value, said", [
+    (np.array([1.0, 2.0 + 0.5j, 3.0]), "complex values (imaginary part at index [1])"),
+    (np.array([[1.0, 2.0], [3.0, 4.0 - 1j]]), "complex values (imaginary part at index [1, 1])"),
+    (np.array([1.0 + 0j, 2.0]), "complex values (imaginary parts zero: pass its .real)"),
+    (np.array([True, False]), "boolean values: "),
+    (np.array(["a", "b"]), "string values: "),
+])
+def test_a_non_real_array_is_refused_saying_what_it_holds(value, said):
+    """The complex ones say where the first imaginary part is, or that there is none; the
+    others say only what they hold."""
+    with pytest.raises(InputTypeError) as e:
+        check_array(value, "x", (None,) * value.ndim)
+    assert f"x must hold real numbers, got {said}" in str(e.value)
+    if value.dtype.kind != "c":
+        assert "imaginary" not in str(e.value)
