@@ -417,11 +417,47 @@ class ClosedLoop:
         J[np.abs(a_raw) >= 1.0, :] = 0.0  # clipped outputs do not move
         return J
 
+    def _torch_jacobian_stacked(self, o, m):
+        """``(Pi_o, Pi_m, G_o, G_m)`` of a PPO policy on stacked frames (memory: the older
+        normalized frames, oldest first) by autograd: the network is float32, where central
+        differences of 1e-6 are below its resolution."""
+        import torch
+
+        p = self.policy
+        n, k = int(p.obs_dim), int(p.frame_stack)
+        nm = (k - 1) * n
+        on = o[:n]
+        scale = p.normalizer_scale()
+        if p.obs_mean is not None:
+            inside = (np.abs(p.normalize_unclipped(on)) < p.clip_obs).astype(np.float64)
+        else:
+            inside = np.ones(n)
+        x = np.concatenate([np.asarray(m, dtype=np.float32), p.normalize(on)])
+        xt = torch.as_tensor(x).reshape(1, -1)
+        J = torch.autograd.functional.jacobian(lambda t: p.torch_mean(t)[0], xt)
+        J = J.reshape(N_ACT, k * n).double().numpy()
+        with torch.no_grad():
+            a_raw = p.torch_mean(xt)[0].double().numpy()
+        d_new = scale * inside  # d normalize(o) / d o
+        Pi_o = np.zeros((N_ACT, o.size))
+        Pi_o[:, :n] = J[:, nm:] * d_new[None, :]
+        Pi_m = J[:, :nm].copy()
+        clipped = np.abs(a_raw) >= 1.0  # clipped outputs do not move
+        Pi_o[clipped, :] = 0.0
+        Pi_m[clipped, :] = 0.0
+        G_o = np.zeros((nm, o.size))
+        G_o[nm - n + np.arange(n), np.arange(n)] = d_new
+        G_m = np.eye(nm, k=n)  # each frame takes the place of the one before it
+        return Pi_o, Pi_m, G_o, G_m
+
     def policy_jacobians(self, o, m=None):
         """``(Pi_o, Pi_m, G_o, G_m)`` at ``(o, m)``: the derivatives of the action (7 x 21,
         7 x n_m) and of the next memory (n_m x 21, n_m x n_m), clipping included."""
         nm = self.n_mem
         m = np.empty(0) if m is None else np.asarray(m, dtype=np.float64)
+        if nm and getattr(self.policy, "frame_stack", 1) > 1 and hasattr(self.policy,
+                                                                         "torch_mean"):
+            return self._torch_jacobian_stacked(np.asarray(o, dtype=np.float64), m)
         if nm == 0 and all(hasattr(self.policy, k) for k in (
                 "torch_mean", "normalize", "normalize_unclipped", "normalizer_scale")):
             return self._torch_jacobian(o), np.zeros((N_ACT, 0)), np.zeros((0, o.size)), \

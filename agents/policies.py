@@ -158,26 +158,31 @@ def _space_of(env):
     return obs, act
 
 
-def _check_model(model, path: Path) -> int:
-    """The observation size of a loaded SB3 model, after checking its spaces against the
-    station-keeping env's; raises ``ValueError`` naming ``path`` and the mismatch."""
+def _check_model(model, path: Path, frame_stack: int = 1) -> int:
+    """The observation size of a loaded SB3 model (of one frame, when it sees
+    ``frame_stack`` stacked), after checking its spaces against the station-keeping env's;
+    raises ``ValueError`` naming ``path`` and the mismatch."""
     from gymnasium import spaces
 
     obs_space, act_space = model.observation_space, model.action_space
     actor = getattr(getattr(model, "policy", None), "actor_dim", None)
     privileged = actor is not None
     sizes = tuple(n + PRIVILEGED_DIM for n in POLICY_OBS_DIMS) if privileged else \
-        POLICY_OBS_DIMS
+        tuple(n * frame_stack for n in POLICY_OBS_DIMS)
     if not (isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1
             and obs_space.shape[0] in sizes
             and (not privileged or actor == obs_space.shape[0] - PRIVILEGED_DIM)):
         raise ValueError(f"{path}: the model's observation space is {obs_space}"
                          + (f" (its actor sees {actor})" if privileged else "")
+                         + (f" ({frame_stack} stacked frames)" if frame_stack > 1 else "")
                          + "; a station-keeping policy observes Box of shape (21,) (v0) or "
-                         "(24,) (v1, the integrator), an asymmetric critic 21 more: this model "
-                         "was trained on another env")
-    n = int(obs_space.shape[0])
+                         "(24,) (v1, the integrator), an asymmetric critic 21 more, stacked "
+                         "frames that many times more: this model was trained on another env")
+    n = int(obs_space.shape[0]) // frame_stack
     want_obs, want_act = _expected_spaces(n - PRIVILEGED_DIM if privileged else n, privileged)
+    if frame_stack > 1:  # VecFrameStack's space: each bound repeated, entry by entry
+        want_obs = spaces.Box(np.repeat(want_obs.low, frame_stack),
+                              np.repeat(want_obs.high, frame_stack), dtype=want_obs.dtype)
     if obs_space != want_obs:
         raise ValueError(f"{path}: the model's observation space {obs_space} differs from the "
                          f"station-keeping env's {want_obs} (bounds or dtype)")
@@ -187,6 +192,19 @@ def _check_model(model, path: Path) -> int:
     if not hasattr(getattr(model, "policy", None), "get_distribution"):
         raise ValueError(f"{path}: not an SB3 actor-critic model (no policy.get_distribution)")
     return n
+
+
+def _frames_of(model, vn) -> int:
+    """How many stacked frames ``model`` sees: its observation's size over that of the
+    normalizer ``vn`` (1 without statistics, or when they do not divide it: the checks that
+    follow then name the mismatch)."""
+    n = getattr(getattr(model, "observation_space", None), "shape", (0,))
+    f = np.size(getattr(getattr(vn, "obs_rms", None), "mean", 0))
+    if getattr(getattr(model, "policy", None), "actor_dim", None) is not None or not (
+            getattr(vn, "norm_obs", False) and len(n) == 1 and f in POLICY_OBS_DIMS
+            and n[0] % f == 0 and n[0] > f):
+        return 1
+    return int(n[0] // f)
 
 
 def _check_normalizer(vn, path: Path, obs_dim: int) -> None:
@@ -221,23 +239,46 @@ class PPOPolicy(Memoryless):
     deterministic=True)`` gives: the Gaussian mean of the normalized observation
     ``clip((obs - mean) / sqrt(var + eps), -clip_obs, clip_obs)``, clipped to [-1, 1].
     ``torch_mean(obs_norm)`` exposes the differentiable mean for the closed-loop Jacobian.
-    Memoryless (``memory_size`` 0).
+    Memoryless (``memory_size`` 0) unless it was trained on stacked observations.
+
+    A policy trained with ``frame_stack`` k > 1 (SB3's ``VecFrameStack`` outside
+    ``VecNormalize``, rl-zoo3's order) sees its last k normalized observations, the newest
+    last, with zeros before the first of an episode. Its memory is the k - 1 older ones
+    (``memory_size`` ``(k - 1) * obs_dim``, normalized and clipped, oldest first): ``reset()``
+    zeroes it, ``act(obs)`` acts on ``[memory, normalize(obs)]`` and shifts ``obs`` in, and
+    ``act_unclipped`` evaluates at the current memory without advancing it. On a batch of
+    ``N`` observations the memory holds one row per observation, as the LQI's does.
 
     Parameters
     ----------
     model : stable_baselines3.PPO
     obs_mean, obs_var : ndarray (21,)
-        Normaliser statistics (``VecNormalize.obs_rms``); ``None`` for no normalisation.
+        Normaliser statistics (``VecNormalize.obs_rms``) of one observation; ``None`` for no
+        normalisation.
     clip_obs, epsilon : float
         ``VecNormalize``'s clipping and epsilon.
+    frame_stack : int
+        Observations the network sees at once (its input is ``frame_stack`` times the
+        observation's size).
     """
 
     def __init__(self, model, obs_mean=None, obs_var=None, clip_obs: float = 10.0,
-                 epsilon: float = 1e-8, name: str = "ppo") -> None:
+                 epsilon: float = 1e-8, name: str = "ppo", frame_stack: int = 1) -> None:
         import torch
 
+        if isinstance(frame_stack, bool) or not isinstance(frame_stack, (int, np.integer)) \
+                or frame_stack < 1:
+            raise ValueError(f"frame_stack must be a positive integer, got {frame_stack!r}")
+        n_in = int(model.observation_space.shape[0])
+        if n_in % int(frame_stack):
+            raise ValueError(f"frame_stack {frame_stack} does not divide the model's "
+                             f"{n_in} observation entries")
         self.model = model
         self.name = name
+        #: Observations the network sees at once (1: the newest alone).
+        self.frame_stack = int(frame_stack)
+        self.memory_size = (self.frame_stack - 1) * self.obs_dim
+        self._frames = np.zeros(self.memory_size)
         #: The ``env_kwargs`` the policy trained with (set by :meth:`load`).
         self.env_kwargs: dict = {}
         self.obs_mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
@@ -255,8 +296,11 @@ class PPOPolicy(Memoryless):
             return cls(model, name=name)
         rms = vecnormalize.obs_rms
         n = getattr(model.policy, "actor_dim", None)  # the actor's entries of an asymmetric one
+        k = 1
+        if n is None:  # stacked frames: the normalizer scales one of them
+            k = max(1, int(model.observation_space.shape[0]) // int(np.size(rms.mean)))
         return cls(model, rms.mean[:n].copy(), rms.var[:n].copy(), vecnormalize.clip_obs,
-                   vecnormalize.epsilon, name=name)
+                   vecnormalize.epsilon, name=name, frame_stack=k)
 
     @classmethod
     def load(cls, folder: str | Path, name: str | None = None,
@@ -341,13 +385,13 @@ class PPOPolicy(Memoryless):
         except Exception as exc:  # noqa: BLE001  (SB3 raises whatever its readers raise)
             raise ValueError(f"{model_path}: cannot be loaded as an SB3 PPO model "
                              f"({type(exc).__name__}: {exc})") from None
-        obs_dim = _check_model(model, model_path)
         try:
             with open(stats_path, "rb") as fh:
                 vn = pickle.load(fh)
         except Exception as exc:  # noqa: BLE001  (unpickling raises many types)
             raise ValueError(f"{stats_path}: cannot be read ({type(exc).__name__}: {exc}); a "
                              "truncated or damaged file") from None
+        obs_dim = _check_model(model, model_path, _frames_of(model, vn))
         _check_normalizer(vn, stats_path, obs_dim)
         return cls.from_model(model, vn, name=name or folder.name)
 
@@ -368,8 +412,9 @@ class PPOPolicy(Memoryless):
                              f"env observes {m}: build it with integrator=True (or use "
                              "StationKeeping-v1)")
         mine = self.model.observation_space
-        if not (np.array_equal(obs_space.low[:n], mine.low[:n])
-                and np.array_equal(obs_space.high[:n], mine.high[:n])):
+        k = self.frame_stack  # VecFrameStack repeats each bound k times
+        if not (np.array_equal(obs_space.low[:n], mine.low[::k][:n])
+                and np.array_equal(obs_space.high[:n], mine.high[::k][:n])):
             raise ValueError(f"the env's first {n} observation bounds differ from this "
                              "policy's: another observation layout")
         if act_space != self.model.action_space:
@@ -380,9 +425,47 @@ class PPOPolicy(Memoryless):
     @property
     def obs_dim(self) -> int:
         """Observation entries the policy acts on (21 for v0, 24 with the integrator; an
-        asymmetric critic's privileged block is not among them)."""
+        asymmetric critic's privileged block is not among them), of one observation when it
+        sees several stacked."""
         actor = getattr(self.model.policy, "actor_dim", None)
-        return int(self.model.observation_space.shape[0] if actor is None else actor)
+        if actor is not None:
+            return int(actor)
+        return int(self.model.observation_space.shape[0]) // getattr(self, "frame_stack", 1)
+
+    # ------------------------------------------------------------------ memory
+    @property
+    def memory_names(self) -> list[str]:
+        """Names of the memory entries: ``<observation>[t-j]``, oldest first."""
+        from airship_gym.envs.observation import OBS_NAMES
+        from airship_gym.envs.station_keeping import INTEGRATOR_NAMES
+
+        names = (OBS_NAMES + INTEGRATOR_NAMES)[:self.obs_dim]
+        return [f"{n}[t-{j}]" for j in range(self.frame_stack - 1, 0, -1) for n in names]
+
+    def reset(self) -> None:
+        """Start an episode: zero the older frames (as ``VecFrameStack`` does)."""
+        self._frames = np.zeros(self.memory_size)
+
+    def get_memory(self) -> np.ndarray:
+        """The older normalized frames, oldest first, a float64 copy: ``(memory_size,)``, or
+        ``(N, memory_size)`` after a batch."""
+        return self._frames.copy()
+
+    def set_memory(self, memory) -> None:
+        """Set the older frames (``(memory_size,)`` or ``(N, memory_size)``, finite)."""
+        self._frames = check_memory(memory, self.memory_size, batch=True)
+
+    def _stacked(self, z: np.ndarray) -> np.ndarray:
+        """``[memory, z]`` for normalized observations ``z`` (N, obs_dim), float32."""
+        if self.frame_stack == 1:
+            return z
+        m = self._frames
+        if m.ndim == 1:
+            m = np.broadcast_to(m, (z.shape[0], m.size))
+        elif m.shape[0] != z.shape[0]:
+            raise ValueError(f"memory holds {m.shape[0]} rows, the observation {z.shape[0]}: "
+                             "call reset() or set_memory() first")
+        return np.concatenate([m.astype(np.float32), z], axis=1)
 
     def normalize(self, obs: np.ndarray) -> np.ndarray:
         """The observation as the network sees it (float32).
@@ -424,17 +507,32 @@ class PPOPolicy(Memoryless):
         """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""
         return self.model.policy.get_distribution(obs_norm).distribution.mean
 
-    def act_unclipped(self, obs: np.ndarray) -> np.ndarray:
-        """The Gaussian mean before clipping to [-1, 1]."""
+    def _mean(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray, bool]:
+        """Gaussian means (N, 7), normalized observations (N, obs_dim), single or batch."""
         obs = np.asarray(obs)
         single = obs.ndim == 1
-        z = self._torch.as_tensor(self.normalize(obs.reshape(1, -1) if single else obs))
+        z = self.normalize(obs.reshape(1, -1) if single else obs)
+        if single and self._frames.ndim == 2:
+            raise ValueError(f"memory holds {self._frames.shape[0]} rows, the observation is "
+                             "a single one: call reset() or set_memory() first")
+        x = self._torch.as_tensor(self._stacked(z))
         with self._torch.no_grad():
-            a = self.torch_mean(z).cpu().numpy().astype(np.float64)
+            a = self.torch_mean(x).cpu().numpy().astype(np.float64)
+        return a, z, single
+
+    def act_unclipped(self, obs: np.ndarray) -> np.ndarray:
+        """The Gaussian mean before clipping to [-1, 1] (at the current memory, not
+        advancing it)."""
+        a, _, single = self._mean(obs)
         return a[0] if single else a
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip(self.act_unclipped(obs), -1.0, 1.0)
+        """Normalized action(s) for ``obs``; with stacked frames it advances the memory."""
+        a, z, single = self._mean(obs)
+        if self.frame_stack > 1:
+            m = self._stacked(z)[:, z.shape[1]:].astype(np.float64)
+            self._frames = m[0] if single else m
+        return np.clip(a[0] if single else a, -1.0, 1.0)
 
 
 class ConstantPolicy(Memoryless):

@@ -61,7 +61,7 @@ from airship_gym.envs import ENV_ID
 from .io import append_jsonl, atomic_write, atomic_write_json, atomic_write_text, atomic_write_yaml
 
 __all__ = ["TrainResult", "find_checkpoint", "from_zoo", "load_hyperparams", "make_model",
-           "make_training_env", "policy_class", "save_checkpoint", "train",
+           "frame_stack", "make_training_env", "policy_class", "save_checkpoint", "train",
            "update_threads_callback", "ACTIVATIONS", "POLICIES"]
 
 log = logging.getLogger(__name__)
@@ -69,7 +69,9 @@ log = logging.getLogger(__name__)
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Keys of a hyperparameter block that are not PPO constructor arguments.
 _NON_PPO = {"n_envs", "n_timesteps", "policy", "normalize", "env_kwargs", "policy_kwargs",
-            "uncertainty_ramp", "init_from", "freeze_normalization"}
+            "uncertainty_ramp", "init_from", "freeze_normalization", "frame_stack"}
+#: The longest observation history ``frame_stack`` may ask for.
+MAX_FRAME_STACK = 32
 #: Keys whose mapping values are merged with the block's, not replaced, by overrides.
 _MERGED = ("normalize", "policy_kwargs", "env_kwargs")
 
@@ -256,6 +258,11 @@ def _validate(hp: dict[str, Any]) -> None:
         v = hp.get(key, 1.0)
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1:
             raise ValueError(f"hyperparameter {key} must be a number in (0, 1], got {v!r}")
+    k = hp.get("frame_stack", 1)
+    if isinstance(k, bool) or not isinstance(k, int) or not 1 <= k <= MAX_FRAME_STACK:
+        raise ValueError(f"hyperparameter frame_stack must be an integer in [1, "
+                         f"{MAX_FRAME_STACK}] (the observations the policy sees, the newest "
+                         f"last; 1: the newest alone), got {k!r}")
     ramp = hp.get("uncertainty_ramp")
     if ramp is not None and (isinstance(ramp, bool) or not isinstance(ramp, (int, float))
                              or not 0 < ramp <= 1):
@@ -309,6 +316,9 @@ def _validate(hp: dict[str, Any]) -> None:
         if "actor_dim" in hp.get("policy_kwargs", {}):
             raise ValueError("policy_kwargs.actor_dim is set from the env (the entries before "
                              "the privileged block); do not give it")
+        if hp.get("frame_stack", 1) != 1:
+            raise ValueError("frame_stack must be 1 with policy AsymmetricMlpPolicy (its "
+                             "critic's block is not stacked)")
     elif privileged:
         raise ValueError("env_kwargs.privileged true appends the noise-free observation, which "
                          "a policy must not see: it is for the critic of policy "
@@ -438,22 +448,32 @@ def with_registered_env_kwargs(hp: dict[str, Any], env_id: str) -> dict[str, Any
     return out
 
 
+def frame_stack(hp: dict[str, Any]) -> int:
+    """The ``frame_stack`` of a hyperparameter block (rl-zoo3's key; 1 if absent)."""
+    return int(hp.get("frame_stack", 1) or 1)
+
+
 def make_training_env(hp: dict[str, Any], seed: int, stats_path: str | Path | None = None):
-    """The batched SB3 env of the hyperparameters, under ``VecMonitor`` and ``VecNormalize``.
+    """The batched SB3 env of the hyperparameters, under ``VecMonitor`` and ``VecNormalize``,
+    and ``VecFrameStack`` outside them when ``frame_stack`` > 1 (rl-zoo3's order: the frames
+    are stacked normalized, zeros before the first of an episode).
 
     With ``stats_path`` the normaliser statistics are loaded from there.
     """
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     from airship_gym.envs.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(num_envs=int(hp["n_envs"]), seed=seed, **hp.get("env_kwargs", {}))
     venv = VecMonitor(venv)
     if stats_path is not None:
-        return VecNormalize.load(str(stats_path), venv)
-    # SB3's defaults (observations and rewards normalized, observations clipped at 10) unless
-    # the block's normalize sets them
-    return VecNormalize(venv, gamma=float(hp.get("gamma", 0.99)), **hp.get("normalize", {}))
+        venv = VecNormalize.load(str(stats_path), venv)
+    else:
+        # SB3's defaults (observations and rewards normalized, observations clipped at 10)
+        # unless the block's normalize sets them
+        venv = VecNormalize(venv, gamma=float(hp.get("gamma", 0.99)), **hp.get("normalize", {}))
+    k = frame_stack(hp)
+    return VecFrameStack(venv, n_stack=k, channels_order="last") if k > 1 else venv
 
 
 def _git_revision() -> str:
@@ -542,6 +562,18 @@ def _unwrap(venv):
     return venv, monitor
 
 
+def _stacked(venv) -> dict[str, Any] | None:
+    """The ``VecFrameStack`` of ``venv``'s stack: its length and the frames in flight."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack
+
+    while isinstance(venv, VecEnvWrapper):
+        if isinstance(venv, VecFrameStack):
+            return {"n_stack": int(venv.stacked_obs.n_stack),
+                    "frames": venv.stacked_obs.stacked_obs.copy()}
+        venv = venv.venv
+    return None
+
+
 def save_checkpoint(model, run_dir: str | Path, progress: dict[str, Any] | None = None,
                     keep: int = _KEEP) -> dict[str, Any]:
     """Write the checkpoint set of ``model`` at its current timesteps (module docstring).
@@ -575,7 +607,8 @@ def save_checkpoint(model, run_dir: str | Path, progress: dict[str, Any] | None 
                  "episode_returns": monitor.episode_returns.copy(),
                  "episode_lengths": monitor.episode_lengths.copy(),
                  "episode_count": monitor.episode_count},
-             "returns": vecnorm.returns.copy(), "rng": _rng_state()}
+             "returns": vecnorm.returns.copy(), "rng": _rng_state(),
+             "frame_stack": _stacked(model.get_env())}
 
     def _pickle(tmp: str) -> None:
         with open(tmp, "wb") as fh:
@@ -695,6 +728,12 @@ def _load_checkpoint(run_dir: Path, manifest: dict, verbose: int):
             setattr(venv, key, copy.copy(value))
     venv = VecNormalize.load(str(ck / names["vecnormalize"]), venv)
     venv.returns = state["returns"].copy()
+    stack = state.get("frame_stack")
+    if stack is not None:
+        from stable_baselines3.common.vec_env import VecFrameStack
+
+        venv = VecFrameStack(venv, n_stack=int(stack["n_stack"]), channels_order="last")
+        venv.stacked_obs.stacked_obs[...] = stack["frames"]
     # without env, load does not reseed the env; set_env keeps the rollout's last observation
     model = SmoothPPO.load(ck / names["model"], device="cpu",
                            tensorboard_log=str(run_dir / "tb"), verbose=verbose)

@@ -107,13 +107,28 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
     from .policies import PPOPolicy
 
     folder = resolve_source(source)
-    PPOPolicy.load(folder)  # loads whole or raises naming the damaged part
+    src_policy = PPOPolicy.load(folder)  # loads whole or raises naming the damaged part
     src = PPO.load(folder / "model.zip", device="cpu")
-    n_src = int(src.observation_space.shape[0])
+    norm = model.get_vec_normalize_env()
+    if not isinstance(norm, VecNormalize):
+        raise ValueError("warm_start needs a model trained under VecNormalize")
+    # frames: the observation of one step; a stacked observation holds k of them, newest last
+    k_src = src_policy.frame_stack
+    f_src = int(src.observation_space.shape[0]) // k_src
+    f_new = int(np.asarray(norm.obs_rms.mean).shape[0])
     n_new = int(model.observation_space.shape[0])
-    if n_new < n_src:
-        raise ValueError(f"init_from {str(source)!r}: its policy observes {n_src} entries, the "
-                         f"new run's env {n_new}; a warm start can add entries, not drop them")
+    k_new = n_new // f_new
+    if k_new * f_new != n_new:
+        raise ValueError(f"warm_start: the model observes {n_new} entries, not a whole number "
+                         f"of its normalizer's {f_new}-entry frames")
+    n_src = f_src
+    if f_new < f_src:
+        raise ValueError(f"init_from {str(source)!r}: its policy observes {f_src} entries, the "
+                         f"new run's env {f_new}; a warm start can add entries, not drop them")
+    if k_new < k_src:
+        raise ValueError(f"init_from {str(source)!r}: its policy sees {k_src} stacked "
+                         f"observations, the new run {k_new}; a warm start can add frames, "
+                         "not drop them")
     if src.action_space.shape != model.action_space.shape:
         raise ValueError(f"init_from {str(source)!r}: action shape {src.action_space.shape}, "
                          f"the new run's {model.action_space.shape}")
@@ -128,11 +143,13 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
     for name, value in src_state.items():
         target = new_state[name]
         if name in first:
-            if value.shape != (target.shape[0], n_src):
+            if value.shape != (target.shape[0], k_src * f_src):
                 raise ValueError(f"init_from {str(source)!r}: {name} is {tuple(value.shape)}, "
                                  f"the new one {tuple(target.shape)}: give the same net_arch")
             w = torch.zeros_like(target)
-            w[:, :n_src] = value
+            for j in range(k_src):  # the source's frames onto the newest of the new ones
+                at = (k_new - k_src + j) * f_new
+                w[:, at:at + f_src] = value[:, j * f_src:(j + 1) * f_src]
             out[name] = w
         elif value.shape != target.shape:
             raise ValueError(f"init_from {str(source)!r}: {name} is {tuple(value.shape)}, the "
@@ -141,9 +158,7 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
             out[name] = value.clone()
     model.policy.load_state_dict(out)
 
-    norm = model.get_vec_normalize_env()
-    if not isinstance(norm, VecNormalize):
-        raise ValueError("warm_start needs a model trained under VecNormalize")
+    n_new = f_new
     with open(folder / "vecnormalize.pkl", "rb") as fh:
         src_norm = pickle.load(fh)
     rms = norm.obs_rms
@@ -160,4 +175,5 @@ def warm_start(model, source: str | Path) -> dict[str, Any]:
     norm.ret_rms.mean = np.array(src_norm.ret_rms.mean, dtype=np.float64)
     norm.ret_rms.var = np.array(src_norm.ret_rms.var, dtype=np.float64)
     norm.ret_rms.count = float(src_norm.ret_rms.count)
-    return {"source": str(folder), "obs_dim": (n_src, n_new), "new_entries": n_new - n_src}
+    return {"source": str(folder), "obs_dim": (n_src, n_new), "new_entries": n_new - n_src,
+            "frame_stack": (k_src, k_new)}

@@ -12,6 +12,8 @@
 #                   reads its arguments into SmoothPPO (the same phase, the same numbers)
 #   learning_rate   lin_<x>: rl-zoo3's linear schedule from x to 0
 #   env_kwargs      keyword arguments of the environment (on top of the registered ones)
+#   frame_stack     rl-zoo3's key: the policy sees its last k observations (SB3's
+#                   VecFrameStack outside VecNormalize, rl-zoo3's order; absent: 1)
 #
 # Batch sizes are chosen for a 2-core CPU: 32 airships per rollout in one compiled call,
 # 8192 samples per update, minibatches of 2048, 5 epochs: 12x the timesteps/s of SB3's defaults
