@@ -345,8 +345,18 @@ def test_station_keeping_in_calm_air_at_neutral_buoyancy_needs_no_thrust():
     assert t.residual == 0.0
     assert t.saturated == ("thrust_starboard", "thrust_port")
     # There the thrust derivative is one-sided (thrust cannot go negative).
-    _, _, info = linearize(m, t.state, t.action, t.wind_ned, return_info=True)
+    _, B, info = linearize(m, t.state, t.action, t.wind_ned, return_info=True)
     assert info["one_sided"] == {"thrust_starboard": "forward", "thrust_port": "forward"}
+    # the one-sided slope is the inward one: the thrust enters the forces linearly, so a
+    # forward difference of any step gives it to rounding
+    h = 0.1
+    for j in (0, 1):
+        u = t.action.copy()
+        u[j] += h
+        fd = (m.derivatives(t.state, u, t.wind_ned)
+              - m.derivatives(t.state, t.action, t.wind_ned)) / h
+        np.testing.assert_allclose(B[:, j], fd, rtol=1e-6, atol=1e-12)
+        assert np.abs(B[:, j]).max() > 1e-3
 
 
 @pytest.mark.parametrize("mu_deg, rank", [(0.0, 10), (45.0, 10), (90.0, 8)])

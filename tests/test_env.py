@@ -540,6 +540,16 @@ def test_reset_options_replace_wind_and_state():
     assert np.array_equal(info["wind_ned"], [1.0, 2.0, 0.0])
     assert np.array_equal(env.unwrapped.state, x0)
     assert info["distance"] == pytest.approx(math.hypot(3.0, 2.0))
+    # the reset distance is the CV's from the station alone, whatever the wind blows (a
+    # vertical wind lies next to the station in the env's state)
+    _, info = env.reset(seed=0, options={"wind_ned": [1.0, 2.0, 0.4], "initial_state": x0})
+    assert info["distance"] == pytest.approx(math.hypot(3.0, 2.0), rel=1e-12)
+    from airship_gym.envs.vector import StationKeepingVectorEnv
+
+    venv = StationKeepingVectorEnv(num_envs=2)
+    _, vinfo = venv.reset(seed=0, options={"wind_ned": [[1.0, 2.0, 0.4], [0.0, 0.0, -0.3]],
+                                           "initial_state": x0})
+    np.testing.assert_allclose(vinfo["distance"], math.hypot(3.0, 2.0), rtol=1e-12)
     with pytest.raises(ValueError, match="unknown reset options"):
         env.reset(options={"wind": [1, 0, 0]})
     with pytest.raises(ValueError, match="initial_state"):

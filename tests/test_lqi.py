@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -463,3 +465,35 @@ def test_the_default_designs_cover_the_env_s_default_winds(monkeypatch):
         with pytest.raises(Asked):
             cls.design()
     assert asked == [want, want]
+
+
+def test_the_schedules_are_looked_up_at_the_horizontal_wind_speed_whatever_the_heading(
+        lqr, lqi, schedule, nominal):
+    """The LQR, the LQI and trim-hold look their gains up at the estimated horizontal wind
+    speed: 2.5 m/s whether it blows from ahead, abeam or the quarter, and a vertical wind
+    (0.4 m/s, on the heading frame's down axis) does not enter it."""
+    from agents.lqr import TrimHoldPolicy
+
+    hold = TrimHoldPolicy(schedule, nominal)
+    for psi in (0.0, 1.0, math.pi / 2, -2.5):
+        x = np.zeros(12)
+        x[5] = psi  # the nose psi off north; the wind from the north-east
+        wind = np.array([-2.5 * math.cos(0.7), -2.5 * math.sin(0.7), 0.4])
+        o = observe64(x, wind_ned=wind)
+        for policy in (lqr, lqi, hold):
+            seen = []
+            at = policy.schedule.at
+
+            def spy(speed, at=at, seen=seen):
+                seen.append(np.array(speed, dtype=float))
+                return at(speed)
+
+            policy.schedule.at = spy
+            try:
+                if policy is lqi:
+                    policy.reset()
+                policy.act(o)
+            finally:
+                del policy.schedule.at
+            assert len(seen) == 1
+            np.testing.assert_allclose(seen[0], [2.5], rtol=1e-12)

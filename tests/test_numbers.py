@@ -529,6 +529,14 @@ def test_the_suites_blow_the_env_s_vertical_wind_and_run_its_episode_length():
     idle = _Constant([np.array([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0])])
     rep = evaluate_policy_on_suite(idle, "smoke", progress=False, envelope=14.8)
     np.testing.assert_array_equal([e["wind_ned"][2] for e in rep["episodes"]], vertical)
+    # each bin reports its own edges: 0-1, 1-2, ... m/s of the suite's 5 m/s, as fractions of
+    # the envelope too
+    bins = rep["by_wind_bin"]
+    assert [(b["wind_low"], b["wind_high"]) for b in bins] == [
+        (float(i), float(i + 1)) for i in range(len(bins))]
+    for b in bins:
+        assert b["fraction_of_envelope"] == pytest.approx([b["wind_low"] / 14.8,
+                                                           b["wind_high"] / 14.8])
     calm = [EpisodeSpec(index=0, seed=3, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)]
     ep = run_episodes(idle, calm)["episodes"][0]
     assert ep["steps"] == 1200 and ep["terminated"] is False

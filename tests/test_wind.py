@@ -305,6 +305,11 @@ def test_gust_distribution_maps_uniforms_to_the_ranges():
     g = GustDistribution(hold_time=(math.inf, math.inf), vertical_fraction=0.0).draw([0.0] * 6)
     assert g.hold_time == math.inf and g.direction_ned == pytest.approx([1.0, 0.0, 0.0])
     assert g.amplitude == 0.5 and g.rise_time == 2.0 and g.start_time == 20.0
+    # the defaults' other ends: 2 m/s, 10 s rise, start by 80 s (in time to be measured in a
+    # 120 s episode), held up to 30 s
+    g = GustDistribution().draw([1.0 - 1e-12] * 6)
+    assert (g.amplitude, g.rise_time, g.start_time, g.hold_time) == pytest.approx(
+        (2.0, 10.0, 80.0, 30.0), rel=1e-9)
 
 
 # --- the environment's keywords ----------------------------------------------------------------
