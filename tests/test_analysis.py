@@ -680,3 +680,37 @@ def test_linearize_takes_one_step_per_entry_from_an_eps_vector():
     for bad in (np.full(18, 1e-6), np.full(20, 1e-6), np.full((19, 1), 1e-6)):
         with pytest.raises(ValueError, match="eps"):
             linearize(model, trim.state, trim.action, trim.wind_ned, eps=bad)
+
+
+@pytest.mark.parametrize("h", [-0.10, -0.05, 0.05, 0.10])
+def test_the_calm_hover_trim_of_an_off_neutral_airship_and_where_it_ends(h):
+    """In calm air nothing but the engines holds a heavy or light airship: their thrust must be
+    vertical and carry the buoyancy mismatch ``|h| rho Vol g``. With the thrust vertical at the
+    engines ``(x_e, z_e)`` and the weight ``(1 + h) m_B g`` at the CG ``(a_x, a_z)``, the pitch
+    moments about the CV balance where
+
+        tan(theta) = -((1 + h) a_x - h x_e) / ((1 + h) a_z - h z_e),
+
+    and the vectoring turns the thrust to the vertical: ``mu = sign(h) pi / 2 - theta``. That is
+    inside the +/-90 deg limits only while ``theta`` has the sign of ``h`` (a light airship pitched
+    nose down, a heavy one nose up), that is on one side of ``a_x* = x_e h / (1 + h)``; on the
+    other side no trim exists (the drawn airships light with the CG aft, or heavy with it
+    forward, docs/agents.md)."""
+    base = P0
+    xe, ze = base.engine_x, base.engine_z
+    a_star = xe * h / (1.0 + h)
+    inside = -np.sign(h)  # the side of a_x* where the trim exists
+    for d in (0.001, 0.004, 0.02):
+        p = base.with_heaviness(h).replace(a_x=a_star + inside * d)
+        t = trim_station_keeping(ag.AirshipModel(p), (0.0, 0.0, 0.0))
+        theta = t.state[4]
+        want = math.atan(-((1 + h) * p.a_x - h * xe) / ((1 + h) * p.a_z - h * ze))
+        assert theta == pytest.approx(want, rel=1e-6, abs=1e-9)
+        assert np.sign(theta) == np.sign(h)
+        assert t.action[2] + theta == pytest.approx(np.sign(h) * math.pi / 2, abs=1e-8)
+        assert t.action[0] + t.action[1] == pytest.approx(abs(h) * base.rho * base.volume
+                                                          * base.g, rel=1e-8)
+        assert t.state[3] == pytest.approx(0.0, abs=1e-9) and not t.saturated
+        p = base.with_heaviness(h).replace(a_x=a_star - inside * d)
+        with pytest.raises(ValueError, match="no station-keeping trim"):
+            trim_station_keeping(ag.AirshipModel(p), (0.0, 0.0, 0.0))
