@@ -615,9 +615,13 @@ def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkey
     from agents.closed_loop import plot_pole_maps
 
     poles = [[-0.5, 1.0], [-3.0, 0.5], [0.2, 4.0], [-0.1, -1.0]]
+    slow = [[-0.4, 2.0]]  # a second wind, half the speed: drawn in the middle of the colormap
     report = {"policy": "pi", "cases": [{"direction": "headwind", "speed": 2.0,
                                           "open_loop": {"poles": poles},
-                                          "policy": {"poles": poles}}]}
+                                          "policy": {"poles": poles}},
+                                         {"direction": "headwind", "speed": 1.0,
+                                          "open_loop": {"poles": slow},
+                                          "policy": {"poles": slow}}]}
     figs = []
     monkeypatch.setattr(plt, "close", lambda fig=None: figs.append(fig))
     plot_pole_maps(report, tmp_path / "map.png")
@@ -625,9 +629,15 @@ def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkey
     axes = [a for a in figs[0].axes if a.get_title()]
     assert [a.get_title() for a in axes] == ["open loop (trim), headwind [2 off view]",
                                               "pi, headwind [2 off view]"]
+    viridis = plt.get_cmap("viridis")
     for a in axes:
         drawn = np.concatenate([c.get_offsets() for c in a.collections])
-        np.testing.assert_array_equal(drawn, [[-0.5, 1.0]])
+        np.testing.assert_array_equal(drawn, [[-0.5, 1.0], [-0.4, 2.0]])
+        # each wind's poles in the colour of its speed over the fastest (2 m/s)
+        colours = [c.get_facecolor()[0] if len(c.get_facecolor()) else c.get_edgecolor()[0]
+                   for c in a.collections]
+        np.testing.assert_allclose(colours[0], viridis(1.0), atol=1e-12)
+        np.testing.assert_allclose(colours[1], viridis(0.5), atol=1e-12)
 
 
 def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(design, monkeypatch,

@@ -497,3 +497,19 @@ def test_the_schedules_are_looked_up_at_the_horizontal_wind_speed_whatever_the_h
                 del policy.schedule.at
             assert len(seen) == 1
             np.testing.assert_allclose(seen[0], [2.5], rtol=1e-12)
+
+
+def test_augment_by_hand_on_the_smallest_plant_and_refuses_a_smaller_one():
+    """The smallest plant the integrators fit: three states, the positions themselves
+    (``n = 3``): ``A_a = [[A, 0], [I, 0]]``, ``B_a = [[B], [0]]``; two states are refused, as are
+    a non-square ``A`` and a ``B`` with other rows."""
+    A = np.arange(9.0).reshape(3, 3)
+    B = np.arange(6.0).reshape(3, 2) + 1.0
+    Aa, Ba = augment(A, B)
+    np.testing.assert_array_equal(Aa, np.block([[A, np.zeros((3, 3))],
+                                                [np.eye(3), np.zeros((3, 3))]]))
+    np.testing.assert_array_equal(Ba, np.vstack([B, np.zeros((3, 2))]))
+    for bad_A, bad_B in ((np.eye(2), np.ones((2, 1))), (np.ones((3, 4)), np.ones((3, 1))),
+                         (np.eye(3), np.ones((4, 1))), (np.eye(3), np.ones(3))):
+        with pytest.raises(ValueError, match="A must be square"):
+            augment(bad_A, bad_B)
