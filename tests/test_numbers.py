@@ -494,6 +494,11 @@ def test_the_default_sweep_includes_its_largest_wind():
                                atol=1e-12)  # 1 m/s quartering, from 45 deg
     assert sorted({c.speed for c in default_sweep(5.0, 2.5)}) == [0.0, 2.5, 5.0]
     assert [c.speed for c in default_sweep(4.0, 4.0)] == [0.0, 4.0, 4.0, 4.0]
+    # calm air is still air; a vertical wind blows in every case, calm included
+    np.testing.assert_array_equal(cases[0].wind_ned, (0.0, 0.0, 0.0))
+    up = default_sweep(2.0, 1.0, vertical=-0.3)
+    np.testing.assert_array_equal(up[0].wind_ned, (0.0, 0.0, -0.3))
+    assert all(c.wind_ned[2] == -0.3 for c in up)
 
 
 # ---------------------------------------------------------------------------- curriculum ramp

@@ -768,3 +768,21 @@ def test_a_non_real_array_is_refused_saying_what_it_holds(value, said):
     assert f"x must hold real numbers, got {said}" in str(e.value)
     if value.dtype.kind != "c":
         assert "imaginary" not in str(e.value)
+
+
+def test_the_episode_config_bounds_the_heaviness_range_itself():
+    """``EpisodeConfig`` refuses a heaviness of -1 or below (no mass left) on its own, not only
+    through the env, and names the range; the CG height range has no such bound there (its
+    validity is the airship's, checked when the airship is built)."""
+    from airship_gym.envs.sampling import EpisodeConfig
+    from airship_gym.parameters.uncertainty import ParameterDistribution
+
+    dist = ParameterDistribution({"J_x": (32.0, 50.0)})
+    for bad in ((-1.0, 0.0), (-3.0, -2.0)):
+        with pytest.raises(ValueError, match=r"heaviness_range\[0\] must be a finite real "
+                                             r"number > -1"):
+            EpisodeConfig(randomize=True, parameters=dist, heaviness_range=bad)
+    ok = EpisodeConfig(randomize=True, parameters=dist, heaviness_range=(-0.99, 0.5))
+    assert tuple(ok.heaviness_range) == (-0.99, 0.5)
+    ok = EpisodeConfig(randomize=True, parameters=dist, a_z_range=(-1.5, 0.7))
+    assert tuple(ok.a_z_range) == (-1.5, 0.7)

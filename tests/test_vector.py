@@ -304,3 +304,11 @@ def test_the_render_snapshots_are_the_rows_state_clock_and_distance():
         np.testing.assert_array_equal(snap.state, venv.states[i])
         np.testing.assert_array_equal(snap.wind_ned, info["wind_ned"][i])
         assert len(snap.trail) == k + 1
+        # the trail: the start, then the CV after each step, as (north, east, down) points
+        assert snap.trail.shape == (k + 1, 3)
+        np.testing.assert_array_equal(snap.trail[-1], venv.states[i, :3])
+    # before any reset there is no trail yet: an empty list of 3-D points
+    fresh = StationKeepingVectorEnv(num_envs=1, render_mode="rgb_array")
+    fresh._renderer = rec = Recorder()
+    fresh.render()
+    assert rec.snaps[0].trail.shape == (0, 3)
