@@ -11,7 +11,9 @@ model:
 * every weight and bias of the policy and value networks, and the action noise (``log_std``);
 * the first layers' columns of the observation entries both have; the columns of the entries
   the source lacks are zero, so the new network computes at first exactly what the source
-  computes and learns how to use the new entries;
+  computes and learns how to use the new entries. With stacked observations
+  (``frame_stack``) the source's frames go to the newest ones and the older frames' columns
+  are zero: a memoryless source starts a stacked run exactly;
 * the normaliser statistics (observation mean, variance and count, return variance) of the
   shared entries; a new entry starts at mean 0 and variance 1 (the env already scales it to
   order one) with the source's count, so the statistics of the first rollouts do not blow a
