@@ -465,6 +465,11 @@ def test_the_default_designs_cover_the_env_s_default_winds(monkeypatch):
         with pytest.raises(Asked):
             cls.design()
     assert asked == [want, want]
+    # and load_policy's names, by default
+    for spec in ("lqr", "lqi", "trim-hold"):
+        with pytest.raises(Asked):
+            load_policy(spec)
+    assert asked == [want] * 5
 
 
 def test_the_schedules_are_looked_up_at_the_horizontal_wind_speed_whatever_the_heading(

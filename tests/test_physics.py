@@ -412,3 +412,32 @@ def test_same_inputs_give_bit_identical_trajectories():
     a = Simulator(state=TUMBLE0, wind=ConstantWind((1, 2, 0))).rollout(_manoeuvre()[:50])
     b = Simulator(state=TUMBLE0, wind=ConstantWind((1, 2, 0))).rollout(_manoeuvre()[:50])
     np.testing.assert_array_equal(a, b)
+
+
+def test_a_fin_in_axial_flow_and_a_pitch_rate_by_hand():
+    """The first fin (at 45 deg, ``r_f = (x_f, R cos 45, R sin 45)``, normal ``(0, -sin 45,
+    cos 45)``) in an axial airflow of 2 m/s with the hull pitching at q = 0.4 rad/s: its air
+    velocity is ``V_a + omega x r_f = (2 + q z_f, 0, -q x_f)``, so the chordwise speed is
+    ``2 + q z_f`` and the normal one ``-q x_f cos 45``; incidence ``atan2(v_n, |u_f|)``, normal
+    force ``-0.5 rho S_f eta_f |V_p|^2 C_La alpha`` (below the stall: no cap) along the
+    normal, and its moment ``r_f x f``."""
+    from airship_gym.dynamics.layout import I_FIN, I_FIN_CLA, I_FIN_CNMAX, I_FIN_Q
+
+    p = AirshipParams.as800()
+    P = AirshipModel(p).P
+    c = s = math.sqrt(0.5)
+    x_f, y_f, z_f = p.fin_x, p.fin_radius * c, p.fin_radius * s
+    np.testing.assert_allclose(P[I_FIN:I_FIN + 5], [x_f, y_f, z_f, -s, c], rtol=1e-12)
+    q = 0.4
+    uf, vn = 2.0 + q * z_f, -q * x_f * c
+    alpha = math.atan2(vn, abs(uf))
+    cn = p.fin_lift_slope * alpha
+    assert abs(cn) < P[I_FIN_CNMAX]
+    fn = -0.5 * p.rho * p.fin_area * p.fin_efficiency * (uf ** 2 + vn ** 2) * cn
+    assert P[I_FIN_Q] == pytest.approx(0.5 * p.rho * p.fin_area * p.fin_efficiency)
+    assert P[I_FIN_CLA] == p.fin_lift_slope
+    f = np.array([0.0, -s * fn, c * fn])
+    t = np.cross([x_f, y_f, z_f], f)
+    got = core._fin_force(P, I_FIN, (2.0, 0.0, 0.0), (0.0, q, 0.0), 0.0)
+    np.testing.assert_allclose(got, np.concatenate([f, t]), rtol=1e-12, atol=1e-14)
+    assert abs(fn) > 0.1  # the pitch rate alone makes the incidence: a force to see

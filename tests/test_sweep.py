@@ -106,6 +106,9 @@ def test_intervals_are_the_same_for_the_same_seed_and_leave_numpy_as_it_was():
     pb = agg.improvement_estimates({"x": spread, "y": spread[::-1] * 0.9}, [("x", "y")],
                                    reps=300, seed=0)
     assert a == b and a != c and pa == pb
+    # an interval that brackets its estimate: lower end below upper end, both in [0, 1]
+    lo, hi = pa[0]["ci"]
+    assert 0.0 <= lo < pa[0]["probability"] < hi <= 1.0
     np.testing.assert_array_equal(np.random.get_state()[1], before)  # noqa: NPY002
 
 

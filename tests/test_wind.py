@@ -274,6 +274,10 @@ def test_gust_shape_at_hand_picked_times():
     assert g.end_time == 23.0
     forever = Gust(1.0, 2.0, (0, 0, -1), start_time=0.0)
     assert forever.velocity(1e6) == pytest.approx([0.0, 0.0, -1.0])
+    # as a wind object it blows the same, from t = 0 by default (still zero there)
+    assert g.velocity_ned(12.0) == pytest.approx([0.6, 0.8, 0.0], abs=1e-14)
+    np.testing.assert_array_equal(forever.velocity_ned(), [0.0, 0.0, 0.0])
+    assert forever.velocity_ned(1.0) == pytest.approx([0.0, 0.0, -0.5], abs=1e-14)
 
 
 def test_gust_velocity_adds_into_out_and_zero_amplitude_adds_nothing():
