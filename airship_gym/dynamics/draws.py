@@ -158,7 +158,8 @@ def parameter_vector(dist: ParameterDistribution, z, scale: float = 1.0) -> np.n
     ``numpy.linalg.inv`` as there). Returns None when the distribution draws a field
     outside :data:`PACKED_FIELDS`, or when the drawn airship's mass matrix is not
     positive definite (``draw`` then raises the airship's own error). The vector is
-    read-only, like the model's.
+    read-only, like the model's. With ``dist.calm_trim_only`` the uniforms are
+    :meth:`~airship_gym.parameters.ParameterDistribution.uniforms` ``z``, as in ``draw``.
     """
     if not isinstance(dist, ParameterDistribution):
         raise TypeError(f"dist must be a ParameterDistribution, got {type(dist).__name__}")
@@ -174,6 +175,7 @@ def parameter_vector(dist: ParameterDistribution, z, scale: float = 1.0) -> np.n
     scale = float(scale)
     if not (0.0 <= scale <= 1.0):
         raise ValueError(f"scale must be in [0, 1], got {scale!r}")
+    z = dist.uniforms(z, scale)  # calm_trim_only's mirror, as dist.draw applies it
     base_P, fields, lo, span, nominal, values, const, M_v, J_v, R, wg = packed[0]
     P = base_P.copy()
     Mbar = np.empty((6, 6))

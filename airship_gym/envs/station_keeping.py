@@ -222,7 +222,10 @@ class StationKeepingEnv(gym.Env):
     U(-``offset_vertical``, ``offset_vertical``); level, uniform heading, zero rates; at rest or
     (with probability ``drift_probability``) drifting with the wind. With ``randomize=True``
     the airship is drawn per episode too (every range of the parameter file, uniform;
-    ``heaviness_range``, ``a_z_range`` and ``parameter_ranges`` replace ranges). The
+    ``heaviness_range``, ``a_z_range`` and ``parameter_ranges`` replace ranges;
+    ``calm_trim_only=True`` mirrors the CG offset ``a_x`` of a drawn airship that has no
+    station-keeping trim in calm air to ``-a_x``, which has one:
+    :class:`~airship_gym.parameters.ParameterDistribution`). The
     turbulence starts in its stationary distribution, the actuators at the zero action, the
     integrator at zero. ``reset(options=...)`` accepts ``"wind_ned"`` (3,, the mean wind),
     ``"initial_state"`` (12,), ``"params"`` (an ``AirshipParams`` for this episode),
@@ -285,6 +288,7 @@ class StationKeepingEnv(gym.Env):
     | `integrator`        | False         | observe the integrated position error          |
     | `integrator_zone`   | 5.0           | m; the integrator holds beyond it; None: never |
     | `privileged`        | False         | append the noise-free observation (critics)    |
+    | `calm_trim_only`    | False         | draw only airships with a calm-air trim        |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -328,7 +332,7 @@ class StationKeepingEnv(gym.Env):
                  actuators=None, sensor_noise=None, command_delay: bool = False,
                  integrator: bool = False, parameter_ranges=None,
                  integrator_zone: float | None = INTEGRATOR_ZONE,
-                 privileged: bool = False,
+                 privileged: bool = False, calm_trim_only: bool = False,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -360,8 +364,10 @@ class StationKeepingEnv(gym.Env):
         with named("sensor_noise"):
             self.sensor_noise = SensorModel.coerce(sensor_noise)
         check_mapping(parameter_ranges, "parameter_ranges")
+        calm_trim_only = check_bool(calm_trim_only, "calm_trim_only")
         ranges = {"heaviness_range": heaviness_range, "a_z_range": a_z_range,
-                  "parameter_ranges": parameter_ranges}
+                  "parameter_ranges": parameter_ranges,
+                  "calm_trim_only": True if calm_trim_only else None}
         if not randomize:
             given = [k for k, v in ranges.items() if v is not None]
             if given:
@@ -389,8 +395,9 @@ class StationKeepingEnv(gym.Env):
                         ParameterDistribution({key: r}, self.model.params)
                 changes[key] = r
             with named("randomize"):
-                self.parameters = ParameterDistribution.from_file(
-                    base=self.model.params).with_ranges(**changes)
+                dist = ParameterDistribution.from_file(base=self.model.params)
+            with named("calm_trim_only" if calm_trim_only else "randomize"):
+                self.parameters = dist.with_ranges(calm_trim_only, **changes)
         self.config = EpisodeConfig(
             wind_max=wind_max, wind_distribution=wind_distribution,
             wind_vertical_max=wind_vertical_max,

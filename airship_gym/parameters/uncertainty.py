@@ -69,21 +69,37 @@ class ParameterDistribution:
         ``"heaviness"``.
     base : AirshipParams, optional
         The airship the draws modify (the AS800 if omitted).
+    calm_trim_only : bool, optional
+        Draw only airships that have a station-keeping trim in calm air. A light airship
+        (heaviness ``h < 0``) with the CG aft of ``a_x* = x_e h / (1 + h)`` (``x_e`` the
+        engines' arm ahead of the CV), or a heavy one with the CG ahead of it, has none: its
+        hull pitches so that the vertical thrust it needs lies past the vectoring's 90 deg
+        limit (:meth:`has_calm_trim`). Such a draw's ``a_x`` is mirrored to ``-a_x``, which
+        always lies on the other side: the uniform of ``a_x`` becomes ``1 - z``, so no more
+        numbers are drawn. Needs an ``a_x`` range centred on 0 and a base airship with
+        ``a_x = 0`` (the AS800's). Default False.
 
     Raises
     ------
     ValueError
         For an unknown field, a non-finite bound, ``low > high``, or a range whose end makes
         the airship invalid (each end is tried when the distribution is built, so a bad range
-        fails here and not in an episode).
+        fails here and not in an episode); for ``calm_trim_only`` with an ``a_x`` range not centred
+        on 0 or a base airship's ``a_x`` not 0.
+    TypeError
+        For ``calm_trim_only`` not a bool.
     """
 
     ranges: Mapping
     base: AirshipParams | None = None
+    calm_trim_only: bool = False
 
     def __post_init__(self) -> None:
         base = self.base if self.base is not None else AirshipParams.as800()
         object.__setattr__(self, "base", base)
+        if not isinstance(self.calm_trim_only, (bool, np.bool_)):
+            raise TypeError(f"calm_trim_only must be True or False, got {self.calm_trim_only!r}")
+        object.__setattr__(self, "calm_trim_only", bool(self.calm_trim_only))
         if not isinstance(self.ranges, Mapping):
             raise TypeError(f"ranges must be a mapping field -> (low, high), got "
                             f"{type(self.ranges).__name__}")
@@ -115,6 +131,12 @@ class ParameterDistribution:
                 except ValueError as e:
                     raise ValueError(f"ranges[{name!r}] = ({lo}, {hi}) makes the airship "
                                      f"invalid at {v}: {e}") from None
+        if self.calm_trim_only and "a_x" in clean:
+            lo, hi = clean["a_x"]
+            if lo != -hi or base.a_x != 0.0:
+                raise ValueError(f"calm_trim_only mirrors a_x to -a_x: it needs the a_x range "
+                                 f"centred on 0 and the base airship's a_x = 0, got range "
+                                 f"({lo}, {hi}) and a_x = {base.a_x}")
 
     @classmethod
     def from_file(cls, path=None, base: AirshipParams | None = None) -> ParameterDistribution:
@@ -142,23 +164,57 @@ class ParameterDistribution:
         """How many uniforms :meth:`draw` consumes (one per field)."""
         return len(self.names)
 
-    def with_ranges(self, **changes) -> ParameterDistribution:
-        """A copy with some ranges replaced (``name=(low, high)``) or removed (``name=None``)."""
+    def with_ranges(self, calm_trim_only: bool | None = None, **changes) -> ParameterDistribution:
+        """A copy with some ranges replaced (``name=(low, high)``) or removed (``name=None``),
+        and ``calm_trim_only`` set (kept if None)."""
         r = {k: (*v, self.why.get(k, "")) for k, v in self.ranges.items()}
         for k, v in changes.items():
             if v is None:
                 r.pop(k, None)
             else:
                 r[k] = v
-        return ParameterDistribution(r, self.base)
+        flag = self.calm_trim_only if calm_trim_only is None else calm_trim_only
+        return ParameterDistribution(r, self.base, flag)
 
-    def values(self, z) -> dict[str, float]:
-        """The field values of uniforms ``z`` in [0, 1) (one per field, in :attr:`names`)."""
+    def has_calm_trim(self, heaviness: float, a_x: float) -> bool:
+        """Whether an airship of this base with ``heaviness`` and CG offset ``a_x`` has a
+        station-keeping trim in calm air: ``h ((1 + h) a_x - h x_e) <= 0``.
+
+        The engines' thrust must be vertical and carry the buoyancy mismatch; the pitch
+        settles where ``tan(theta) = -((1 + h) a_x - h x_e) / ((1 + h) a_z - h z_e)``, and the
+        vectoring ``sign(h) pi / 2 - theta`` stays inside +/-90 deg only while ``theta`` has
+        the sign of ``h`` (``tests/test_analysis.py`` pins this against the trim solver)."""
+        h = float(heaviness)
+        return h * ((1.0 + h) * float(a_x) - h * self.base.engine_x) <= 0.0
+
+    def uniforms(self, z, scale: float = 1.0) -> np.ndarray:
+        """The uniforms the airship of ``z`` is made of: ``z`` itself, or with
+        ``calm_trim_only`` and a draw that has no calm-air trim (at this ``scale``), ``z`` with
+        the uniform of ``a_x`` replaced by ``1 - z`` (``a_x`` mirrored to ``-a_x``).
+        :meth:`values` and :meth:`draw` apply it; so does
+        :func:`airship_gym.dynamics.draws.parameter_vector`."""
+        z = np.asarray(z, dtype=np.float64)
+        if not self.calm_trim_only or "a_x" not in self.ranges:
+            return z
+        values = self._raw_scaled_values(z, scale)
+        if self.has_calm_trim(values.get(HEAVINESS, self.base.heaviness), values["a_x"]):
+            return z
+        z = z.copy()
+        i = self.names.index("a_x")
+        z[i] = 1.0 - z[i]
+        return z
+
+    def _raw_values(self, z) -> dict[str, float]:
         z = np.asarray(z, dtype=np.float64)
         if z.shape != (self.n_uniforms,):
             raise ValueError(f"z must have shape ({self.n_uniforms},), got {z.shape}")
         return {n: lo + (hi - lo) * float(zi)
                 for (n, (lo, hi)), zi in zip(self.ranges.items(), z, strict=True)}
+
+    def values(self, z) -> dict[str, float]:
+        """The field values of uniforms ``z`` in [0, 1) (one per field, in :attr:`names`;
+        with ``calm_trim_only``, of :meth:`uniforms` ``z``)."""
+        return self._raw_values(self.uniforms(z))
 
     def _apply(self, values: Mapping) -> AirshipParams:
         changes = {k: v for k, v in values.items() if k != HEAVINESS}
@@ -167,7 +223,10 @@ class ParameterDistribution:
         return self.base.replace(**changes) if changes else self.base
 
     def _scaled_values(self, z, scale: float) -> dict[str, float]:
-        values = self.values(z)
+        return self._raw_scaled_values(self.uniforms(z, scale), scale)
+
+    def _raw_scaled_values(self, z, scale: float) -> dict[str, float]:
+        values = self._raw_values(z)
         if scale != 1.0:
             if not (0.0 <= scale <= 1.0):
                 raise ValueError(f"scale must be in [0, 1], got {scale!r}")
