@@ -347,3 +347,26 @@ def test_action_rate_metric_is_zero_for_a_still_command_and_two_for_full_chatter
     chat = run_episodes(Chatter(), specs, max_episode_steps=50)
     for e in chat["episodes"]:
         assert e["action_rate"] == pytest.approx(2.0, abs=1e-12)
+
+
+def test_a_policy_checks_an_env_given_as_its_pair_of_spaces():
+    """``check_env`` takes an ``(observation_space, action_space)`` pair as it takes an env:
+    the nominal policy flies the v0 and v1 spaces, refuses another action space or a v1
+    policy's 24 observations on v0, and anything that is neither an env nor a pair."""
+    import gymnasium as gym
+
+    from agents.policies import load_policy
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    nominal, robust = load_policy("nominal"), load_policy("robust")
+    v0, v1 = StationKeepingEnv(), StationKeepingEnv(integrator=True)
+    for env in (v0, v1):
+        nominal.check_env((env.observation_space, env.action_space))
+        nominal.check_env(env)
+    robust.check_env((v1.observation_space, v1.action_space))
+    with pytest.raises(ValueError, match="trained on 24 observations; the env observes 21"):
+        robust.check_env((v0.observation_space, v0.action_space))
+    with pytest.raises(ValueError, match="the env acts in"):
+        nominal.check_env((v0.observation_space, gym.spaces.Box(-1.0, 1.0, (6,))))
+    with pytest.raises(TypeError, match="or an \\(observation_space, action_space\\) pair"):
+        nominal.check_env((v0.observation_space, v0.action_space, None))

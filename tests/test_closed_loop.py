@@ -377,6 +377,49 @@ def test_participation_factors_of_a_triangular_matrix_are_its_diagonal():
     np.testing.assert_allclose(P, V.real ** 2, atol=1e-12)
 
 
+def test_a_mode_is_named_after_the_airship_from_a_tenth_of_its_participation():
+    """``MIN_AIRSHIP_SHARE`` = 0.1: a mode carried 12 % (or exactly 10 %) by the pitch and the
+    rest by an actuator's memory is a pitch mode; at 8 % it is the actuator's."""
+    from agents.closed_loop import MIN_AIRSHIP_SHARE, _mode_rows
+
+    assert MIN_AIRSHIP_SHARE == 0.1
+    s = np.array([-1.0 + 1.0j, -2.0, -3.0])
+    share = np.array([0.12, 0.08, 0.1])
+    P = np.vstack([share, 1.0 - share])
+    rows = _mode_rows(s, P, ["pitch", "actuator memory"])
+    assert [r["dof"] for r in rows] == ["pitch", "actuator memory", "pitch"]
+    assert rows[0]["participation"] == {"pitch": 0.12, "actuator memory": 0.88}
+    assert rows[0]["zeta"] == pytest.approx(math.sqrt(0.5), rel=1e-12)
+    assert rows[0]["oscillatory"] and not rows[1]["oscillatory"]
+
+
+def test_a_clipped_observation_entry_has_no_say_in_the_policy_jacobian():
+    """The normalizer clips at ``clip_obs``: an entry beyond it does not move the network's
+    input, so its column of ``dpi/do`` is exactly zero; every other column is the network's
+    autograd Jacobian times the normalizer's scale ``1 / sqrt(var + eps)``."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.policies import PPOPolicy
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu",
+                seed=0)
+    var = np.full(21, 4.0)
+    pol = PPOPolicy(model, np.zeros(21), var, clip_obs=5.0, epsilon=0.0)
+    o = np.full(21, 0.3)
+    o[0], o[4] = 12.0, -11.0  # 6 and 5.5 in normalized units: beyond the clip
+    J = ClosedLoop(pol, AirshipModel(), WIND)._torch_jacobian(o)
+    assert J.shape == (7, 21) and np.isfinite(J).all()
+    np.testing.assert_array_equal(J[:, [0, 4]], 0.0)
+    zt = torch.as_tensor(pol.normalize(o)).reshape(1, -1)
+    Jm = torch.autograd.functional.jacobian(lambda t: pol.torch_mean(t)[0], zt)
+    Jm = Jm.reshape(7, 21).double().numpy()
+    keep = [j for j in range(21) if j not in (0, 4)]
+    np.testing.assert_allclose(J[:, keep], 0.5 * Jm[:, keep], rtol=1e-12, atol=0)
+    assert np.abs(J[:, keep]).max() > 1e-3
+
+
 def test_participation_factors_of_any_matrix_are_each_mode_s_shares():
     """A dense non-normal matrix: ``p_ki = |w_ki v_ki| / sum_k |w_ki v_ki|``, each mode's
     column sums to 1 (its rows do not), from scipy's left and right eigenvectors."""

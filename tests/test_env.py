@@ -650,3 +650,17 @@ def test_missing_pygame_gives_an_install_hint(monkeypatch):
     env.reset(seed=0)
     with pytest.raises(gym.error.DependencyNotInstalled, match="pip install pygame-ce"):
         env.render()
+
+
+def test_the_default_vertical_wind_is_uniform_within_half_a_metre_per_second():
+    """``wind_vertical_max`` defaults to 0.5 m/s, in the env and in both registered ids: 400
+    resets blow vertical winds inside +/-0.5 m/s, with a spread of a uniform's (std 0.5 /
+    sqrt(3) = 0.289 within 10 %) and the largest above 0.48 (the chance of all 400 below is
+    0.96^400 ~ 1e-7)."""
+    for env in (StationKeepingEnv(), gym.make(ENV_ID).unwrapped,
+                gym.make("airship_gym/StationKeeping-v1").unwrapped):
+        assert env.config.wind_vertical_max == 0.5
+    env = StationKeepingEnv()
+    w = np.array([env.reset(seed=s)[1]["wind_ned"][2] for s in range(400)])
+    assert np.abs(w).max() <= 0.5 and np.abs(w).max() > 0.48
+    assert w.std() == pytest.approx(0.5 / math.sqrt(3.0), rel=0.1)

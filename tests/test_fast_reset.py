@@ -121,6 +121,35 @@ def test_mass_matrix_margin_is_the_smallest_cholesky_pivot_against_the_norm(seed
     assert positive_definite_with_margin(-np.eye(6)) is False
 
 
+def test_a_valid_airship_below_the_fast_margin_is_drawn_by_the_eigenvalue_check():
+    """The CG far below the CV (``a_z`` near 1.6 m instead of 0.6) couples roll and sway until
+    the mass matrix is barely positive definite: smallest eigenvalue 0.3 kg (kg m^2), under
+    the fast check's 1 % pivot margin. The eigenvalue fallback must still take it (a valid
+    airship, > 0 its only bound), and the vector is the built airship's. 5 cm lower the
+    airship is invalid, and a range reaching there is refused when it is built."""
+    base = AirshipParams.as800()
+
+    def smallest(a_z):
+        try:
+            return np.linalg.eigvalsh(base.replace(a_z=a_z).Mbar_a).min()
+        except ValueError:  # not positive definite: not an airship
+            return -1.0
+
+    lo, hi = 0.6, 1.7  # smallest(lo) > 0.3 > smallest(hi)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if smallest(mid) > 0.3 else (lo, mid)
+    p = base.replace(a_z=lo)
+    assert smallest(lo) == pytest.approx(0.3, abs=1e-9)
+    assert not positive_definite_with_margin(np.ascontiguousarray(p.Mbar_a))
+    P = parameter_vector(ParameterDistribution({"a_z": (lo, lo)}), np.zeros(1))
+    assert P is not None
+    np.testing.assert_array_equal(P, AirshipModel(p).P)
+    # a range reaching past the positive-definite end is refused when it is built
+    with pytest.raises(ValueError, match="makes the airship invalid"):
+        ParameterDistribution({"a_z": (lo, lo + 0.05)})
+
+
 def test_parameter_vector_checks_its_arguments():
     dist = ParameterDistribution.from_file()
     with pytest.raises(ValueError, match="z must have shape"):

@@ -360,6 +360,46 @@ def test_bad_memory_raises_value_error_naming_the_argument(lqi, lqr):
         LQIPolicy(lqi.schedule, lqi.model, dt=0.0)
     with pytest.raises(ValueError, match="integral_limit"):
         LQIPolicy(lqi.schedule, lqi.model, integral_limit=[1.0, -1.0, 1.0])
+    for bad in (0.0, [0.5, 0.0, 0.5], np.inf):
+        with pytest.raises(ValueError, match="integral_limit"):
+            LQIPolicy(lqi.schedule, lqi.model, integral_limit=bad)
+    # any positive clamp is a clamp, however small
+    small = LQIPolicy(lqi.schedule, lqi.model, integral_limit=0.25)
+    np.testing.assert_array_equal(small.integral_limit, [0.25, 0.25, 0.25])
+    np.testing.assert_array_equal(
+        LQIPolicy(lqi.schedule, lqi.model, integral_limit=[0.5, 0.01, 2.0]).integral_limit,
+        [0.5, 0.01, 2.0])
+
+
+def test_the_wind_frame_turns_into_any_wind_above_calm_and_stays_north_below():
+    """The LQR's deviation is taken in the frame of the wind: the x axis points into it
+    (``beta = atan2(-w_E, -w_N)``) whenever the horizontal speed exceeds ``CALM`` (0.3 m/s),
+    and north below. A point 1 m north of the station in 0.45 m/s from the east (blowing
+    west) is 1 m to the left of the wind axis (0, -1) with the heading state -pi/2; in
+    0.25 m/s it stays (1, 0) with heading 0; a 2 m/s wind from the north-east turns it by
+    pi/4."""
+    from agents.lqr import CALM, _wind_frame_state
+
+    assert CALM == 0.3
+
+    def frame(w):
+        d = {"wind_h": np.array([w]), "pos_h": np.array([[1.0, 0.0, 0.5]]),
+             "R_hb": np.eye(3)[None], "vel_h": np.zeros((1, 3)), "phi": np.zeros(1),
+             "theta": np.zeros(1), "rates": np.zeros((1, 3))}
+        dx, speed = _wind_frame_state(d, np.zeros(12))
+        return dx[0], speed[0]
+
+    dx, speed = frame([0.0, -0.45, 0.0])
+    assert speed == pytest.approx(0.45, rel=1e-15)
+    np.testing.assert_allclose(dx[:3], [0.0, -1.0, 0.5], atol=1e-15)
+    assert dx[5] == pytest.approx(-math.pi / 2, abs=1e-15)
+    for w in ([0.0, -0.25, 0.0], [0.2, 0.2, 0.4], [0.0, 0.0, 0.0]):
+        dx, _ = frame(w)
+        np.testing.assert_array_equal(dx[:3], [1.0, 0.0, 0.5])
+        assert dx[5] == 0.0
+    dx, _ = frame([-math.sqrt(2.0), -math.sqrt(2.0), 0.0])
+    np.testing.assert_allclose(dx[:3], [math.sqrt(0.5), -math.sqrt(0.5), 0.5], atol=1e-15)
+    assert dx[5] == pytest.approx(-math.pi / 4, abs=1e-15)
 
 
 def test_memoryless_policies_have_no_memory_and_reset_does_nothing(lqr, schedule, nominal):

@@ -159,6 +159,22 @@ def test_sensor_noise_has_the_documented_standard_deviations():
     assert np.abs(corr - np.eye(14)).max() < 0.07
 
 
+def test_noisy_observations_are_clipped_to_the_observation_space_bounds():
+    """Noise far beyond the signal: the measured sines of roll and pitch are clipped to +/-1
+    (a sine's range), every other noisy entry to +/-10 in its scale, like the clean ones; so
+    the observation stays in the observation space."""
+    env = StationKeepingEnv(sensor_noise={"attitude": 300.0, "rates": 3000.0,
+                                          "velocity": 100.0, "airspeed": 100.0})
+    obs = np.array([env.reset(seed=s, options={"initial_state": CALM_AT_REST,
+                                               "wind_ned": [0.0, 0.0, 0.0]})[0]
+                    for s in range(200)], dtype=float)
+    assert all(env.observation_space.contains(o.astype(np.float32)) for o in obs)
+    high = np.abs(obs).max(axis=0)
+    np.testing.assert_array_equal(high[6:8], [1.0, 1.0])
+    np.testing.assert_array_equal(high[3:6], [10.0, 10.0, 10.0])
+    np.testing.assert_array_equal(high[8:14], [10.0] * 6)
+
+
 def test_sensor_noise_leaves_the_dynamics_and_reward_alone():
     opts = {"initial_state": CALM_AT_REST, "wind_ned": [3.0, 0.0, 0.0]}
     a, b = StationKeepingEnv(sensor_noise=True), StationKeepingEnv()

@@ -786,3 +786,17 @@ def test_the_episode_config_bounds_the_heaviness_range_itself():
     assert tuple(ok.heaviness_range) == (-0.99, 0.5)
     ok = EpisodeConfig(randomize=True, parameters=dist, a_z_range=(-1.5, 0.7))
     assert tuple(ok.a_z_range) == (-1.5, 0.7)
+
+
+def test_describe_shortens_a_value_past_its_limit_and_names_its_type():
+    """``describe``: ``repr`` up to ``limit`` characters as it is, a longer one cut to
+    ``limit - 3`` characters and ``...``; the type follows everything but floats and arrays."""
+    from airship_gym.util.validation import describe
+
+    assert describe("x" * 78) == repr("x" * 78) + " (str)"  # 80 characters: kept
+    assert describe("x" * 79) == repr("x" * 79)[:77] + "... (str)"  # 81: cut
+    assert describe(2.5) == "2.5" and describe(3) == "3 (int)"
+    assert describe([1, 2], limit=6) == "[1, 2] (list)"
+    assert describe([1, 2, 3], limit=6) == "[1,... (list)"
+    assert describe(np.array([1.0, 2.0])) == "array([1., 2.], dtype=float64)"
+    assert describe("a\nb") == "'a\\nb' (str)"

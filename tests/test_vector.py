@@ -115,6 +115,23 @@ def test_vector_env_equals_single_envs_with_reset_options():
                           [[1, 0, 0], [0, 1, 0], [0, 0, 0.5]])
 
 
+def test_a_start_on_the_radius_is_a_success_in_both_envs():
+    """``is_success`` is ``distance <= radius``: a start exactly 5 m north of the station
+    succeeds at reset, one 5.000001 m north does not, in the env and the vector env."""
+    on, out = np.zeros(12), np.zeros(12)
+    on[0], out[0] = 5.0, 5.000001
+    vec = StationKeepingVectorEnv(2)
+    _, info = vec.reset(seed=0, options={"initial_state": [on, out], "wind_ned": [0, 0, 0]})
+    np.testing.assert_array_equal(info["distance"], [5.0, 5.000001])
+    np.testing.assert_array_equal(info["is_success"], [True, False])
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    single = StationKeepingEnv()
+    for x, want in ((on, True), (out, False)):
+        _, i1 = single.reset(seed=0, options={"initial_state": x, "wind_ned": [0, 0, 0]})
+        assert bool(i1["is_success"]) is want
+
+
 def test_threaded_and_serial_steps_are_identical():
     a = StationKeepingVectorEnv(300, num_threads=3, **SHORT)
     b = StationKeepingVectorEnv(300, num_threads=1, **SHORT)
@@ -307,8 +324,9 @@ def test_the_render_snapshots_are_the_rows_state_clock_and_distance():
         # the trail: the start, then the CV after each step, as (north, east, down) points
         assert snap.trail.shape == (k + 1, 3)
         np.testing.assert_array_equal(snap.trail[-1], venv.states[i, :3])
-    # before any reset there is no trail yet: an empty list of 3-D points
-    fresh = StationKeepingVectorEnv(num_envs=1, render_mode="rgb_array")
+    # before any reset there is no trail yet: an empty list of 3-D points; by default only
+    # the first sub-environment is drawn
+    fresh = StationKeepingVectorEnv(num_envs=3, render_mode="rgb_array")
     fresh._renderer = rec = Recorder()
-    fresh.render()
+    assert len(fresh.render()) == 1 and len(rec.snaps) == 1
     assert rec.snaps[0].trail.shape == (0, 3)
