@@ -714,3 +714,26 @@ def test_the_calm_hover_trim_of_an_off_neutral_airship_and_where_it_ends(h):
         p = base.with_heaviness(h).replace(a_x=a_star - inside * d)
         with pytest.raises(ValueError, match="no station-keeping trim"):
             trim_station_keeping(ag.AirshipModel(p), (0.0, 0.0, 0.0))
+
+
+def test_the_trim_unknowns_are_scaled_to_their_ranges_and_the_effort_weighs_them_there():
+    """The trim solves for ``y = z / scale``: the attitude in radians, each engine's thrust
+    over its full 25 N (it cannot reverse), the vectoring, fins and tail motor over their half
+    ranges (90 deg, 25 deg, 5 N), so every action spans [0, 1] or [-1, 1]. The effort it
+    minimizes is ``0.5 sum w y^2`` with the weights (1e-6, 1e-6 on the attitude; 1, 1, 1e-4,
+    1, 1, 1, 1): a hand-made ``z`` by hand."""
+    from airship_gym.analysis.trim import _Problem
+
+    prob = _Problem(ag.AirshipModel(), np.zeros(3), 0.0, np.zeros(3), lambda w: np.zeros(3))
+    d = math.radians(25.0)
+    np.testing.assert_allclose(prob.scale, [1, 1, 25, 25, math.pi / 2, d, d, d, 5],
+                               rtol=1e-15)
+    lim = math.radians(45.0)
+    np.testing.assert_allclose(prob.lo, [-lim, -lim, 0, 0, -1, -1, -1, -1, -1], rtol=1e-15)
+    np.testing.assert_allclose(prob.hi, [lim, lim, 1, 1, 1, 1, 1, 1, 1], rtol=1e-15)
+    z = np.array([0.1, -0.2, 10.0, 5.0, math.pi / 4, 0.1, 0.0, -0.2, -2.0])
+    want = 0.5 * (1e-6 * (0.01 + 0.04) + 0.4 ** 2 + 0.2 ** 2 + 1e-4 * 0.5 ** 2
+                  + (0.1 / d) ** 2 + (0.2 / d) ** 2 + 0.4 ** 2)
+    assert prob.effort(z / prob.scale) == pytest.approx(want, rel=1e-12)
+    att, u = prob.split(z / prob.scale)
+    np.testing.assert_allclose(np.concatenate([att, u]), z, rtol=1e-15)

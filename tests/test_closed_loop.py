@@ -681,6 +681,13 @@ def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkey
                    for c in a.collections]
         np.testing.assert_allclose(colours[0], viridis(1.0), atol=1e-12)
         np.testing.assert_allclose(colours[1], viridis(0.5), atol=1e-12)
+        # the stability boundary Re s = 0: one thin black line, under the markers' strokes
+        # (1.2), so that a pole on it stays visible; the window as documented
+        assert len(a.lines) == 1
+        line = a.lines[0]
+        np.testing.assert_array_equal(line.get_xdata(), [0, 0])
+        assert line.get_color() == "k" and line.get_linewidth() == 0.7
+        assert a.get_xlim() == (-2.0, 0.8) and a.get_ylim() == (-0.1, 3.2)
 
 
 def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(design, monkeypatch,
