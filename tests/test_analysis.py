@@ -737,3 +737,20 @@ def test_the_trim_unknowns_are_scaled_to_their_ranges_and_the_effort_weighs_them
     assert prob.effort(z / prob.scale) == pytest.approx(want, rel=1e-12)
     att, u = prob.split(z / prob.scale)
     np.testing.assert_allclose(np.concatenate([att, u]), z, rtol=1e-15)
+
+
+def test_a_trim_facing_north_east_is_not_on_the_attitude_limit():
+    """The attitude limit (+/-45 deg) bounds roll and pitch, not the heading: a trim in a
+    wind from the north-east faces it at exactly 45 deg (``atan2`` of equal components) and
+    is reported off every limit, like the same wind from the north. ``trim_hover``'s heading
+    defaults to north."""
+    model = ag.AirshipModel()
+    w = 3.0 / math.sqrt(2.0)
+    ne = trim_station_keeping(model, (-w, -w, 0.0))
+    assert ne.state[5] == math.radians(45.0)
+    assert not ne.info["attitude_at_limit"] and not ne.saturated
+    north = trim_station_keeping(model, (-3.0, 0.0, 0.0))
+    assert not north.info["attitude_at_limit"]
+    np.testing.assert_allclose(ne.state[3:5], north.state[3:5], atol=1e-9)
+    assert trim_hover(model).state[5] == 0.0
+    assert trim_hover(model, heading=0.3).state[5] == 0.3

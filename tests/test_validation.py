@@ -431,6 +431,39 @@ def test_good_schedules_and_clips_are_accepted():
     assert hp["normalize"] == {"norm_obs": True, "norm_reward": True, "clip_obs": 5.0,
                                "clip_reward": 2}
 
+
+def test_hyperparameters_without_gamma_or_gae_lambda_take_sb3_s_defaults():
+    """A file that leaves out ``gamma`` and ``gae_lambda`` is valid (PPO's own defaults,
+    0.99 and 0.95, apply); given, each must lie in (0, 1], 1 included."""
+    from agents.train_lib import _ppo_kwargs, _validate, load_hyperparams
+
+    hp = load_hyperparams()
+    for key in ("gamma", "gae_lambda"):
+        hp.pop(key)
+    _validate(hp)
+    kw = _ppo_kwargs(hp)
+    assert "gamma" not in kw and "gae_lambda" not in kw
+    hp = load_hyperparams(overrides={"gamma": 1.0, "gae_lambda": 1})
+    assert (hp["gamma"], hp["gae_lambda"]) == (1.0, 1)
+    with pytest.raises(ValueError, match=r"gae_lambda must be a number in \(0, 1\]"):
+        load_hyperparams(overrides={"gae_lambda": 0.0})
+
+
+def test_check_choice_takes_only_an_equal_value_of_a_choice_s_type():
+    from airship_gym.util.validation import InputTypeError, check_choice
+
+    assert check_choice("paper", "formulation", ["kirchhoff", "paper"]) == "paper"
+    with pytest.raises(ValueError, match=r"mode must be one of \['a', 'b'\], got 'c'"):
+        check_choice("c", "mode", ["a", "b"])
+    with pytest.raises(InputTypeError, match="mode must be one of"):
+        check_choice(1, "mode", ["a", "b"])  # not a string among strings: a type error
+    with pytest.raises(ValueError, match="n must be one of"):
+        check_choice(3, "n", [1, 2])
+    assert check_choice(2, "n", [1, 2]) == 2
+    with pytest.raises(ValueError, match="x must be one of"):
+        check_choice(np.array([1, 2]), "x", [1])  # an ambiguous comparison is no match
+
+
 # ---------------------------------------------------------------------------- model, simulator
 @pytest.mark.parametrize("arg", [0, 1, 2])
 def test_model_refuses_complex_input(arg):

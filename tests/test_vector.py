@@ -263,6 +263,27 @@ def test_sb3_adapter_attributes_and_seed():
         make_sb3_vec_env(2, info_keys=("speed",))
 
 
+def test_sub_env_values_are_each_row_s_own_state_wind_and_last_action():
+    """``sub_env_values`` (what ``get_attr`` reads): each row's 12 states, mean wind and the
+    7 entries of its last action, as the single env of the same seed has them."""
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    vec = StationKeepingVectorEnv(2)
+    vec.reset(seed=3)
+    a = np.array([[0.1, 0.2, 0.3, -0.1, 0.0, 0.2, -0.3], [0.5, -0.5, 0.0, 0.1, 0.2, 0.3, 0.4]])
+    vec.step(a)
+    single = StationKeepingEnv()
+    single.reset(seed=4)  # row 1
+    single.step(a[1])
+    states, winds, prev = (vec.sub_env_values(k) for k in ("state", "wind_ned", "prev_action"))
+    assert [x.shape for x in states + winds + prev] == [(12,)] * 2 + [(3,)] * 2 + [(7,)] * 2
+    np.testing.assert_array_equal(states[1], single.state)
+    np.testing.assert_array_equal(np.array(states), vec.states)
+    np.testing.assert_array_equal(winds[1], single.episode.wind_ned)
+    np.testing.assert_array_equal(np.array(prev), a)
+    assert vec.sub_env_values("state", indices=[1])[0].tolist() == states[1].tolist()
+
+
 def test_sb3_adapter_renders():
     pytest.importorskip("pygame")
     venv = make_sb3_vec_env(2, render_mode="rgb_array")

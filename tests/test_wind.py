@@ -314,6 +314,14 @@ def test_gust_distribution_maps_uniforms_to_the_ranges():
     g = GustDistribution().draw([1.0 - 1e-12] * 6)
     assert (g.amplitude, g.rise_time, g.start_time, g.hold_time) == pytest.approx(
         (2.0, 10.0, 80.0, 30.0), rel=1e-9)
+    # ... and the default vertical fraction, 0.2 of the gust's speed at most: up at z5 -> 0
+    # (f = -0.2, NED down positive) and down at z5 -> 1, level in the middle
+    d = GustDistribution()
+    assert d.vertical_fraction == 0.2
+    for z5, f in ((0.0, -0.2), (0.5, 0.0), (1.0 - 1e-12, 0.2)):
+        g = d.draw([0.0, 0.5, 0.5, 0.5, 0.5, z5])
+        assert g.direction_ned[2] == pytest.approx(f, abs=1e-9)
+        assert g.direction_ned[0] == pytest.approx(math.sqrt(1.0 - f * f), abs=1e-9)
 
 
 # --- the environment's keywords ----------------------------------------------------------------
@@ -476,3 +484,21 @@ def test_the_compiled_filter_step_is_a_semigroup_in_dt():
         np.testing.assert_allclose(twice, once, rtol=1e-12, atol=1e-15)
         assert abs(once[i + 1] - s0[i + 1]) > 1e-3   # the step moves the block
     assert c2[W.C_U_PHI] == pytest.approx(c1[W.C_U_PHI] ** 2, rel=1e-12)
+
+
+def test_a_gust_from_a_bearing_takes_any_amplitude_from_zero():
+    """``Gust.from_bearing``: a horizontal peak of 0.5 m/s from the east (bearing 90 deg)
+    blows west, with 0.2 m/s down it is their hypotenuse; 0 is a gust that never blows (its
+    direction still from the bearing); a negative amplitude is refused, naming it."""
+    g = Gust.from_bearing(0.5, 4.0, 90.0)
+    assert g.amplitude == pytest.approx(0.5, rel=1e-15)
+    np.testing.assert_allclose(g.direction_ned, [0.0, -1.0, 0.0], atol=1e-15)
+    np.testing.assert_allclose(g.velocity(10.0), [0.0, -0.5, 0.0], atol=1e-15)
+    g = Gust.from_bearing(0.5, 4.0, 90.0, vertical=0.2)
+    assert g.amplitude == pytest.approx(math.hypot(0.5, 0.2), rel=1e-15)
+    calm = Gust.from_bearing(0.0, 4.0, 180.0)
+    assert calm.amplitude == 0.0
+    np.testing.assert_allclose(calm.direction_ned, [1.0, 0.0, 0.0], atol=1e-15)
+    np.testing.assert_array_equal(calm.velocity(10.0), [0.0, 0.0, 0.0])
+    with pytest.raises(ValueError, match="amplitude"):
+        Gust.from_bearing(-0.1, 4.0, 90.0)
