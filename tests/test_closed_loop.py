@@ -377,6 +377,23 @@ def test_participation_factors_of_a_triangular_matrix_are_its_diagonal():
     np.testing.assert_allclose(P, V.real ** 2, atol=1e-12)
 
 
+def test_the_loop_flies_the_policy_s_action_clipped_to_the_action_space():
+    """``controller``: whatever the policy asks, the loop applies it clipped to [-1, 1], as
+    the env does (SB3's policies can ask for more)."""
+    asked = np.array([-1.5, 2.0, -0.3, 1.0, -1.0, 0.7, -3.0])
+
+    class Unclipped:  # a policy that does not clip its own output
+        name = "unclipped"
+
+        def act(self, obs):
+            return asked.copy()
+
+    loop = ClosedLoop(Unclipped(), AirshipModel(), WIND)
+    a, m = loop.controller(np.zeros(21))
+    np.testing.assert_array_equal(a, [-1.0, 1.0, -0.3, 1.0, -1.0, 0.7, -1.0])
+    assert m.shape == (0,)
+
+
 def test_a_mode_is_named_after_the_airship_from_a_tenth_of_its_participation():
     """``MIN_AIRSHIP_SHARE`` = 0.1: a mode carried 12 % (or exactly 10 %) by the pitch and the
     rest by an actuator's memory is a pitch mode; at 8 % it is the actuator's."""

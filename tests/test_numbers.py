@@ -490,6 +490,9 @@ def test_the_default_sweep_includes_its_largest_wind():
                                             for _ in range(3)]
     assert cases[-1].direction == "crosswind"
     np.testing.assert_allclose(cases[-1].wind_ned, (0.0, -5.0, 0.0), atol=1e-12)
+    # the headwind blows from due north, the initial heading: (-1, 0, 0) NED at 1 m/s
+    assert cases[1].direction == "headwind"
+    np.testing.assert_array_equal(cases[1].wind_ned, (-1.0, 0.0, 0.0))
     np.testing.assert_allclose(cases[2].wind_ned, (-1 / math.sqrt(2), -1 / math.sqrt(2), 0.0),
                                atol=1e-12)  # 1 m/s quartering, from 45 deg
     assert sorted({c.speed for c in default_sweep(5.0, 2.5)}) == [0.0, 2.5, 5.0]

@@ -134,6 +134,16 @@ def test_vertical_wind_bound_is_vectored_thrust_against_the_models_cross_flow_dr
     # without vectoring beyond 30 deg the thrust is half: the bound falls by sqrt(2)
     p30 = P0.replace(vectoring_max=math.radians(30), vectoring_min=math.radians(-30))
     assert holdable_vertical_wind_bound(p30) == pytest.approx(2.65163 / math.sqrt(2), abs=1e-5)
+    # the reach is the larger of the two sides, each capped at 90 deg: vectoring over
+    # [-30, 90] deg reaches the vertical upwards (the full bound); over [-60, 30] deg it
+    # reaches 60 deg downwards, sin 60 deg of the thrust; over [-120, 45] the cap holds
+    up = P0.replace(vectoring_min=math.radians(-30))
+    assert holdable_vertical_wind_bound(up) == pytest.approx(2.65163, abs=1e-5)
+    down = P0.replace(vectoring_max=math.radians(30), vectoring_min=math.radians(-60))
+    assert holdable_vertical_wind_bound(down) == pytest.approx(
+        2.65163 * math.sqrt(math.sin(math.radians(60))), abs=1e-5)
+    wide = P0.replace(vectoring_max=math.radians(45), vectoring_min=math.radians(-120))
+    assert holdable_vertical_wind_bound(wide) == pytest.approx(2.65163, abs=1e-5)
     e = Envelope.of(P0)
     assert e.wind_horizontal == pytest.approx(0.9 * holdable_wind_bound(P0), rel=1e-12)
     assert e.wind_vertical == pytest.approx(0.9 * 2.65163, abs=1e-5)
