@@ -436,6 +436,24 @@ def test_envelope_limit_is_where_the_thrust_saturates():
     assert not just_inside.saturated
 
 
+@pytest.mark.parametrize("fraction", [0.999, 0.9998, 0.9999, 0.99995])
+def test_the_trim_just_inside_the_envelope_is_the_symmetric_one(fraction):
+    """A symmetric airship in a headwind trims symmetrically: no roll, no tail thrust, the
+    two engines alike. Just inside the limit the effort's local minima include an
+    asymmetric trim (at 99.99 %: rolled 3.9 deg, the tail motor at 5 N, one engine on its
+    bound, effort 1.51); the least-effort trim over every start is the symmetric one, of
+    effort about ``f^4`` for a wind ``f`` of the limit (``0.5 (y_s^2 + y_p^2)``, each
+    engine's thrust fraction ``~ f^2``; the fins add a little)."""
+    m = ag.AirshipModel(P0)
+    U = max_holdable_wind(m, 0.0)
+    t = trim_station_keeping(m, (-fraction * U, 0.0, 0.0))
+    assert abs(t.state[3]) < 1e-9 and abs(t.action[6]) < 1e-9
+    assert t.action[0] == pytest.approx(t.action[1], rel=1e-9)
+    assert t.info["effort"] == pytest.approx(fraction ** 4, abs=3e-3)
+    assert t.action[0] == pytest.approx(P0.thrust_max * fraction ** 2, rel=2e-3)
+    assert not t.saturated
+
+
 def test_wind_beyond_the_envelope_raises_naming_the_largest_wind():
     m = ag.AirshipModel(P0)
     U = max_holdable_wind(m, 0.0)

@@ -266,10 +266,15 @@ class _Problem:
 
 
 def _solve(prob: _Problem, starts) -> tuple[np.ndarray | None, str]:
-    """Least-effort trim from each start in turn; the first that converges is returned."""
+    """Least-effort trim from each start; of those that converge, the one of least effort.
+
+    SLSQP finds a local minimum of the effort: near the envelope's limit the guess can lead
+    to an asymmetric trim (rolled, the tail motor on) of half again the effort of the
+    symmetric one another start finds, so every start is tried."""
     cons = {"type": "eq", "fun": prob.g, "jac": lambda y: prob.jac(prob.g, y)}
     bounds = list(zip(prob.lo, prob.hi, strict=True))
     notes = []
+    best, best_effort = None, math.inf
     for y0 in starts:
         if y0 is None:
             continue
@@ -280,9 +285,9 @@ def _solve(prob: _Problem, starts) -> tuple[np.ndarray | None, str]:
         y = prob.polish(res.x)
         r = float(np.linalg.norm(prob.g(y)))
         notes.append(f"SLSQP {res.status} ({res.message}), |g| = {r:.2e}")
-        if r < TRIM_TOL:
-            return y, "; ".join(notes)
-    return None, "; ".join(notes)
+        if r < TRIM_TOL and prob.effort(y) < best_effort - 1e-12:
+            best, best_effort = y, prob.effort(y)
+    return best, "; ".join(notes)
 
 
 def _result(prob: _Problem, y, kind: str, all_states: bool, extra=None) -> TrimResult:
