@@ -408,6 +408,10 @@ def test_a_mode_is_named_after_the_airship_from_a_tenth_of_its_participation():
     assert rows[0]["participation"] == {"pitch": 0.12, "actuator memory": 0.88}
     assert rows[0]["zeta"] == pytest.approx(math.sqrt(0.5), rel=1e-12)
     assert rows[0]["oscillatory"] and not rows[1]["oscillatory"]
+    # a pair counts as oscillatory from an imaginary part of 1e-6 rad/s: below it, a real
+    # pole with rounding in it
+    rows = _mode_rows(np.array([-1.0 + 1.5e-6j, -1.0 + 0.5e-6j]), np.ones((1, 2)), ["pitch"])
+    assert [r["oscillatory"] for r in rows] == [True, False]
 
 
 def test_a_clipped_observation_entry_has_no_say_in_the_policy_jacobian():

@@ -558,3 +558,18 @@ def test_augment_by_hand_on_the_smallest_plant_and_refuses_a_smaller_one():
                          (np.eye(3), np.ones((4, 1))), (np.eye(3), np.ones(3))):
         with pytest.raises(ValueError, match="A must be square"):
             augment(bad_A, bad_B)
+
+
+def test_schedule_tables_are_interpolated_linearly_and_held_beyond_the_grid():
+    """``_interpolate``: linear between grid speeds, the end values held outside the grid
+    (a wind above the last design speed flies its gains), for tables of any rank."""
+    from agents.lqr import _interpolate
+
+    speeds = np.array([0.0, 1.0, 2.0, 4.0])
+    vec = 10.0 * speeds
+    mat = np.stack([np.full((2, 3), s) for s in speeds])
+    s = np.array([-1.0, 0.0, 0.25, 1.5, 2.0, 3.0, 4.0, 9.0])
+    v, m = _interpolate(speeds, s, vec, mat)
+    np.testing.assert_allclose(v, [0.0, 0.0, 2.5, 15.0, 20.0, 30.0, 40.0, 40.0], rtol=1e-15)
+    assert m.shape == (8, 2, 3)
+    np.testing.assert_allclose(m[:, 1, 2], v / 10.0, rtol=1e-15)

@@ -134,3 +134,19 @@ def test_lamb_factors_limits_and_the_as800_added_masses():
     np.testing.assert_allclose(np.diag(p.M_v), np.array([k1, k2, k2]) * m_B, rtol=1e-12)
     i_air = m_B * (p.length ** 2 + p.diameter ** 2) / 20.0
     np.testing.assert_allclose(np.diag(p.J_v)[1:], [kp * i_air, kp * i_air], rtol=1e-12)
+
+
+def test_the_displaced_air_has_the_inertia_of_a_solid_spheroid_of_air():
+    """``J_Ba = J_B + J_v``, ``J_B`` the displaced air's inertia about the CV: a solid prolate
+    spheroid of mass ``m_B = rho Vol`` (29.4 kg for the AS800), ``2/5 m_B (D/2)^2`` about its
+    axis (14.88375 kg m^2) and ``m_B (L^2 + D^2) / 20`` about a transverse one (126.511875 kg
+    m^2), with the added inertias on top; ``M_Ba = m_B I + M_v``."""
+    p = P0
+    m_B = p.rho * p.volume
+    assert m_B == pytest.approx(29.4, rel=1e-12)
+    axial = 0.4 * m_B * (p.diameter / 2.0) ** 2
+    transverse = m_B * (p.length ** 2 + p.diameter ** 2) / 20.0
+    assert (axial, transverse) == pytest.approx((14.88375, 126.511875), rel=1e-12)
+    np.testing.assert_allclose(p.J_Ba, np.diag([axial, transverse, transverse]) + p.J_v,
+                               rtol=1e-14, atol=0)
+    np.testing.assert_allclose(p.M_Ba, m_B * np.eye(3) + p.M_v, rtol=1e-14, atol=0)
