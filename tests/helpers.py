@@ -35,3 +35,22 @@ def mirror_action(u):
 def closest(values, target):
     """Distance from ``target`` to the nearest entry of ``values``."""
     return np.min(np.abs(np.asarray(values) - target))
+
+
+def assert_row_flies_as_the_single_env(single, vec, seed, n_steps):
+    """Sub-env 1 of ``vec`` (seeded ``seed``, so ``seed + 1`` for row 1) and ``single``
+    (seeded ``seed + 1``) under the same random actions: the same observations, rewards and
+    step winds to the bit, until the single env's episode ends."""
+    o1, _ = single.reset(seed=seed + 1)
+    O, _ = vec.reset(seed=seed)
+    np.testing.assert_array_equal(o1, O[1])
+    rng = np.random.default_rng(0)
+    for _ in range(n_steps):
+        a = rng.uniform(-1, 1, 7).astype(np.float32)
+        o1, r1, t1, _, info1 = single.step(a)
+        O, R, _, _, info = vec.step(np.tile(a, (vec.num_envs, 1)))
+        np.testing.assert_array_equal(o1, O[1])
+        assert r1 == R[1]
+        np.testing.assert_array_equal(info1["wind_ned"], info["wind_ned"][1])
+        if t1:
+            break

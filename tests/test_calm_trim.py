@@ -20,6 +20,7 @@ from airship_gym.envs import ROBUST_DEFAULTS
 from airship_gym.envs.station_keeping import StationKeepingEnv
 from airship_gym.envs.vector import StationKeepingVectorEnv
 from airship_gym.parameters.uncertainty import ParameterDistribution
+from tests.helpers import assert_row_flies_as_the_single_env
 
 FILE = ParameterDistribution.from_file()
 CALM = FILE.with_ranges(calm_trim_only=True)
@@ -140,18 +141,7 @@ def test_the_env_and_the_vector_env_draw_the_same_trimmable_airships():
         assert p.a_x == (pytest.approx(-q.a_x, rel=0, abs=1e-16) if p.a_x != q.a_x else q.a_x)
         np.testing.assert_array_equal(single._P, AirshipModel(p).P)
     assert mirrored >= 4
-    o1, _ = single.reset(seed=21)
-    O, _ = vec.reset(seed=20)  # sub-env 1 is seeded 21
-    np.testing.assert_array_equal(o1, O[1])
-    rng = np.random.default_rng(0)
-    for _ in range(50):
-        a = rng.uniform(-1, 1, 7).astype(np.float32)
-        o1, r1, t1, _, _ = single.step(a)
-        O, R, _, _, _ = vec.step(np.tile(a, (2, 1)))
-        np.testing.assert_array_equal(o1, O[1])
-        assert r1 == R[1]
-        if t1:
-            break
+    assert_row_flies_as_the_single_env(single, vec, seed=20, n_steps=50)
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [

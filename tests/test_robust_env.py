@@ -20,6 +20,7 @@ from airship_gym.envs.vector import StationKeepingVectorEnv
 from airship_gym.parameters.uncertainty import ParameterDistribution
 from airship_gym.simulation.simulator import Simulator
 from airship_gym.simulation.wind import ConstantWind, Gust
+from tests.helpers import assert_row_flies_as_the_single_env
 
 ALL_ON = dict(randomize=True, turbulence=1.0, gusts=True, actuators=True, sensor_noise=True,
               command_delay=True, integrator=True)
@@ -334,19 +335,7 @@ def test_drawn_thrust_gain_scales_the_engines():
 def test_vector_env_equals_the_single_env_with_everything_on():
     single = StationKeepingEnv(**ALL_ON)
     vec = StationKeepingVectorEnv(num_envs=3, **ALL_ON)
-    o1, i1 = single.reset(seed=11)
-    O, I = vec.reset(seed=10)  # sub-env 1 is seeded 11
-    np.testing.assert_array_equal(o1, O[1])
-    rng = np.random.default_rng(0)
-    for _ in range(200):
-        a = rng.uniform(-1, 1, 7).astype(np.float32)
-        o1, r1, t1, _, info1 = single.step(a)
-        O, R, T, _, info = vec.step(np.tile(a, (3, 1)))
-        np.testing.assert_array_equal(o1, O[1])
-        assert r1 == R[1]
-        np.testing.assert_array_equal(info1["wind_ned"], info["wind_ned"][1])
-        if t1:
-            break
+    assert_row_flies_as_the_single_env(single, vec, seed=10, n_steps=200)
 
 
 def test_same_seed_same_trajectory_other_seed_other_one():
