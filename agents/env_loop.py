@@ -28,7 +28,7 @@ __all__ = ["LOOP_KWARGS", "EnvLoop", "env_loop_class", "loop_kwargs"]
 
 #: Environment arguments that shape the deterministic loop (the rest, noise, turbulence,
 #: gusts and randomization, is what the check holds still or replaces by the model).
-LOOP_KWARGS = ("actuators", "command_delay", "integrator")
+LOOP_KWARGS = ("actuators", "command_delay", "integrator", "observe_actuators")
 
 
 def loop_kwargs(env_kwargs: dict | None) -> dict:
@@ -44,12 +44,14 @@ class EnvLoop(ClosedLoop):
     policy, model, wind_ned, dt, station
         As for :class:`~agents.closed_loop.ClosedLoop`.
     env_kwargs : dict, optional
-        The env's ``actuators``, ``command_delay`` and ``integrator`` (others are ignored).
+        The env's ``actuators``, ``command_delay``, ``integrator`` and ``observe_actuators``
+        (others are ignored).
 
     Notes
     -----
     The plant state is ``x = (airship 12, actuators 7?, delayed command 7?, integrator 3?)``,
-    the parts present in this order when their option is on.
+    the parts present in this order when their option is on (the actuators also when they
+    are ideal but observed: their state is then the command applied in the last step).
     """
 
     def __init__(self, policy, model: AirshipModel, wind_ned, dt: float = 0.1,
@@ -59,7 +61,8 @@ class EnvLoop(ClosedLoop):
                                      dt=dt, **kw)
         env = self.env
         self._slots = [(K.E_X, 12, "airship")]
-        if env.actuators is not None and not env.actuators.ideal:
+        if (env.actuators is not None and not env.actuators.ideal) or env.observe_actuators:
+            # observed ideal actuators are a state too: the command applied in the last step
             self._slots.append((K.E_ACT, 7, "actuator"))
         if env.command_delay:
             self._slots.append((K.E_DELAY, 7, "delayed command"))
@@ -155,7 +158,7 @@ def env_loop_class(env_kwargs: dict | None):
     kw = loop_kwargs(env_kwargs)
     probe = StationKeepingEnv(**kw)
     if (probe.actuators is None or probe.actuators.ideal) and not probe.command_delay \
-            and not probe.integrator:
+            and not probe.integrator and not probe.observe_actuators:
         return ClosedLoop
 
     def make(policy, model, wind_ned, dt=0.1, station=(0.0, 0.0, 0.0)):

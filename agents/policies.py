@@ -106,9 +106,12 @@ class Memoryless:
 PRETRAINED = {"pretrained": ("ppo_robust", "ppo-robust"),
               "robust": ("ppo_robust", "ppo-robust"),
               "nominal": ("ppo_station_keeping", "ppo-nominal")}
-#: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21)
-#: and ``v1`` (24, the integrator appended).
-POLICY_OBS_DIMS = (21, 24)
+#: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21),
+#: ``v1`` (24, the integrator appended), and each with the actuator positions appended
+#: (``observe_actuators``: 28 and 31).
+POLICY_OBS_DIMS = (21, 24, 28, 31)
+#: ``(integrator, observe_actuators)`` of each size of :data:`POLICY_OBS_DIMS`.
+_LAYOUTS = {21: (False, False), 24: (True, False), 28: (False, True), 31: (True, True)}
 #: Entries of the privileged block an asymmetric critic also sees (``privileged=True``).
 PRIVILEGED_DIM = 21
 
@@ -140,7 +143,9 @@ def _expected_spaces(obs_dim: int, privileged: bool = False):
     observations for the actor (and the privileged block after them, if ``privileged``)."""
     from airship_gym.envs import StationKeepingEnv
 
-    env = StationKeepingEnv(integrator=obs_dim == POLICY_OBS_DIMS[1], privileged=privileged)
+    integrator, actuators = _LAYOUTS[obs_dim]
+    env = StationKeepingEnv(integrator=integrator, observe_actuators=actuators,
+                            privileged=privileged)
     return env.observation_space, env.action_space
 
 
@@ -176,8 +181,9 @@ def _check_model(model, path: Path, frame_stack: int = 1) -> int:
                          + (f" (its actor sees {actor})" if privileged else "")
                          + (f" ({frame_stack} stacked frames)" if frame_stack > 1 else "")
                          + "; a station-keeping policy observes Box of shape (21,) (v0) or "
-                         "(24,) (v1, the integrator), an asymmetric critic 21 more, stacked "
-                         "frames that many times more: this model was trained on another env")
+                         "(24,) (v1, the integrator), 7 more with the actuator positions, an "
+                         "asymmetric critic 21 more, stacked frames that many times more: "
+                         "this model was trained on another env")
     n = int(obs_space.shape[0]) // frame_stack
     want_obs, want_act = _expected_spaces(n - PRIVILEGED_DIM if privileged else n, privileged)
     if frame_stack > 1:  # VecFrameStack's space: each bound repeated, entry by entry
@@ -408,9 +414,9 @@ class PPOPolicy(Memoryless):
                              f"{n} entries")
         m = int(obs_space.shape[0])
         if m < n:
+            kw = ", ".join(f"{k}={v!r}" for k, v in observation_kwargs(self).items())
             raise ValueError(f"this policy ({self.name}) was trained on {n} observations; the "
-                             f"env observes {m}: build it with integrator=True (or use "
-                             "StationKeeping-v1)")
+                             f"env observes {m}: build it with {kw}")
         mine = self.model.observation_space
         k = self.frame_stack  # VecFrameStack repeats each bound k times
         if not (np.array_equal(obs_space.low[:n], mine.low[::k][:n])
@@ -436,10 +442,11 @@ class PPOPolicy(Memoryless):
     @property
     def memory_names(self) -> list[str]:
         """Names of the memory entries: ``<observation>[t-j]``, oldest first."""
-        from airship_gym.envs.observation import OBS_NAMES
-        from airship_gym.envs.station_keeping import INTEGRATOR_NAMES
+        from airship_gym.envs.station_keeping import observation_layout
 
-        names = (OBS_NAMES + INTEGRATOR_NAMES)[:self.obs_dim]
+        kw = observation_kwargs(self)
+        names = observation_layout(kw.get("integrator", False),
+                                   kw.get("observe_actuators", False))[0]
         return [f"{n}[t-{j}]" for j in range(self.frame_stack - 1, 0, -1) for n in names]
 
     def reset(self) -> None:
@@ -550,16 +557,23 @@ class ConstantPolicy(Memoryless):
 
 
 def observation_kwargs(policy) -> dict:
-    """The env keyword arguments that shape what ``policy`` observes: ``integrator`` True (and
-    the ``integrator_zone`` of its training run, if it set one) for a policy that acts on more
-    than the ``v0`` entries, nothing for one that acts on them alone (the LQR, the LQI,
-    ``v0`` policies)."""
+    """The env keyword arguments that shape what ``policy`` observes: ``observe_actuators``
+    True for a policy trained with it, ``integrator`` True (and the ``integrator_zone`` of its
+    training run, if it set one) for a policy that acts on more entries than the ``v0`` ones
+    and those, nothing for one that acts on the ``v0`` entries alone (the LQR, the LQI, ``v0``
+    policies)."""
+    from airship_gym.envs.kernels import N_ACTUATOR_OBS
     from airship_gym.envs.observation import OBS_DIM
 
-    if int(getattr(policy, "obs_dim", OBS_DIM)) <= OBS_DIM:
-        return {}
-    out = {"integrator": True}
     trained = getattr(policy, "env_kwargs", None) or {}
+    out = {}
+    n = OBS_DIM
+    if trained.get("observe_actuators") is True:
+        out["observe_actuators"] = True
+        n += N_ACTUATOR_OBS
+    if int(getattr(policy, "obs_dim", OBS_DIM)) <= n:
+        return out
+    out["integrator"] = True
     if "integrator_zone" in trained:
         out["integrator_zone"] = trained["integrator_zone"]
     return out

@@ -18,16 +18,17 @@ vector ``C``:
 ``E`` (row of :data:`E_SIZE`): state (12) | previous clipped action (7) | wind NED of the next
 step (3) | station (3) | outputs: reward, distance, the six reward terms | mean wind (3) |
 time (1) | turbulence on (1) and filter state (5) | gust (6) | actuator positions (7,
-normalized) | delayed command (7) | integrated position error (3, NED, m s) | thrust gains of
-engines and tail (2) | wind of the last step (3) | turbulence coefficients.
+normalized; with ideal actuators the command applied in the last step) | delayed command (7)
+| integrated position error (3, NED, m s) | thrust gains of engines and tail (2) | wind of the
+last step (3) | turbulence coefficients.
 
 ``C`` (:data:`C_SIZE`): action low (7) | action high (7) | reward weights and radius (7) |
 max distance | max roll/pitch | dt | RK4 substeps | formulation | aero mode | observation
-scales (24) | actuators on | command delay on | sensor noise on | integrator on | integrator
+scales (31) | actuators on | command delay on | sensor noise on | integrator on | integrator
 clamp (m s) | integrator scale (m s) | integrator error clamp (m) | integrator zone (m) |
 actuator lags (7) and
 rates (7) | noise standard deviations (14) | offset of the privileged block in the observation
-(0: none).
+(0: none) | offset of the observed actuator positions (0: none).
 
 With the turbulence, the actuators, the delay, the noise and the integrator off (``v0`` on its
 defaults), the step is the bare model's, to the last bit.
@@ -59,8 +60,11 @@ from .rewards import N_TERMS, reward_terms_into
 
 #: Entries of the integrated position error in the observation (``v1``).
 N_INTEGRATOR = 3
-#: Largest observation before the privileged block: the ``v0`` entries and the integrator.
-MAX_OBS_DIM = OBS_DIM + N_INTEGRATOR
+#: Entries of the observed actuator positions (``observe_actuators=True``).
+N_ACTUATOR_OBS = 7
+#: Largest observation before the privileged block: the ``v0`` entries, the integrator and the
+#: actuator positions.
+MAX_OBS_DIM = OBS_DIM + N_INTEGRATOR + N_ACTUATOR_OBS
 #: Entries of the privileged block (``privileged=True``): the noise-free ``v0`` observation.
 N_PRIVILEGED = OBS_DIM
 
@@ -107,7 +111,8 @@ C_TAU = C_INT_ZONE + 1
 C_RATE = C_TAU + 7
 C_NOISE_SD = C_RATE + 7
 C_PRIV = C_NOISE_SD + N_NOISE
-C_SIZE = C_PRIV + 1
+C_ACT_OBS = C_PRIV + 1
+C_SIZE = C_ACT_OBS + 1
 #: Shape of the scratch array of :func:`step_core`: rows 0-4 RK4, 5 next state, 6 clipped
 #: action, 7 physical command, 8 applied (actuator-mean) action, 9 turbulence normals and a
 #: wind vector, 10-11 sensor normals, 12 scratch of the action map.
@@ -152,9 +157,9 @@ def wind_of_time(E, out):
 @njit(cache=True, nogil=True)
 def measure_into(E, C, R, work, obs):
     """The observation of row ``E`` into ``obs``: the bare observation of the state, its copy
-    into the privileged block (when on), then (when on) the sensor noise and the integrated
-    position error. Updates nothing but ``obs`` and the generator ``R`` (which draws the
-    noise)."""
+    into the privileged block (when on), the actuator positions (when observed, exact), then
+    (when on) the sensor noise and the integrated position error. Updates nothing but ``obs``
+    and the generator ``R`` (which draws the noise)."""
     x = E[E_X:E_X + 12]
     station = E[E_STATION:E_STATION + 3]
     scales = C[C_SCALES:C_SCALES + MAX_OBS_DIM]
@@ -163,6 +168,10 @@ def measure_into(E, C, R, work, obs):
         off = int(C[C_PRIV])
         for k in range(OBS_DIM):
             obs[off + k] = obs[k]
+    if C[C_ACT_OBS] != 0.0:  # the actuator positions, normalized action units
+        off = int(C[C_ACT_OBS])
+        for k in range(N_ACTUATOR_OBS):
+            obs[off + k] = _clip(E[E_ACT + k] / scales[off + k], 1.0)
     noisy = C[C_NOISE_ON] != 0.0
     if not (noisy or C[C_INT_ON] != 0.0):
         return
@@ -265,8 +274,13 @@ def step_core(a, E, C, P, R, work, obs):
                                              C[C_DT])
                 E[E_ACT + i] = a1
                 c = mean
+            else:
+                E[E_ACT + i] = c  # ideal: the actuator is where it was sent
             applied[i] = c
         to_physical_into(applied, low, high, work[12, :7], u)  # (clipped copy unused)
+    else:
+        for i in range(7):
+            E[E_ACT + i] = ac[i]
     g_eng, g_tail = E[E_GAIN], E[E_GAIN + 1]
     if g_eng != 1.0:
         u[0] *= g_eng

@@ -42,8 +42,9 @@ from .sampling import (
     sample_episode,
 )
 
-__all__ = ["StationKeepingEnv", "INFO_KEYS", "INTEGRATOR_CLAMP", "INTEGRATOR_ERROR_CLAMP",
-           "INTEGRATOR_SCALE", "INTEGRATOR_NAMES", "INTEGRATOR_ZONE", "PRIVILEGED_PREFIX"]
+__all__ = ["StationKeepingEnv", "ACTUATOR_OBS_NAMES", "INFO_KEYS", "INTEGRATOR_CLAMP",
+           "INTEGRATOR_ERROR_CLAMP", "INTEGRATOR_SCALE", "INTEGRATOR_NAMES", "INTEGRATOR_ZONE",
+           "PRIVILEGED_PREFIX", "observation_layout"]
 
 #: Anti-windup: each NED component of the integrated position error is clamped to this, m s.
 INTEGRATOR_CLAMP = 30.0
@@ -61,6 +62,8 @@ _EVERYWHERE = 1e12
 INTEGRATOR_SCALE = 10.0
 #: Names of the integrator entries of the ``v1`` observation.
 INTEGRATOR_NAMES = ("int_forward", "int_right", "int_down")
+#: Names of the observed actuator positions (``observe_actuators=True``).
+ACTUATOR_OBS_NAMES = tuple(f"act_{n}" for n in ACTION_NAMES)
 #: Prefix of the names of the privileged block's entries (``privileged=True``).
 PRIVILEGED_PREFIX = "true_"
 
@@ -76,10 +79,12 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
                     sensors: SensorModel | None = None, command_delay: bool = False,
                     integrator: bool = False,
                     integrator_zone: float | None = INTEGRATOR_ZONE,
-                    privileged: bool = False) -> np.ndarray:
+                    privileged: bool = False,
+                    observe_actuators: bool = False) -> np.ndarray:
     """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`);
-    ``integrator_zone`` None integrates everywhere; ``privileged`` appends the noise-free
-    observation after the others (``scales`` then lists the entries before it)."""
+    ``integrator_zone`` None integrates everywhere; ``observe_actuators`` appends the actuator
+    positions after the ``v0`` entries and the integrator; ``privileged`` appends the
+    noise-free observation after the others (``scales`` then lists the entries before it)."""
     C = np.zeros(K.C_SIZE)
     C[K.C_LOW:K.C_LOW + 7] = model.action_low
     C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
@@ -106,9 +111,25 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
     C[K.C_INT_SCALE] = INTEGRATOR_SCALE
     C[K.C_INT_ERR] = INTEGRATOR_ERROR_CLAMP
     C[K.C_INT_ZONE] = _EVERYWHERE if integrator_zone is None else integrator_zone
-    C[K.C_PRIV] = float(OBS_DIM + (K.N_INTEGRATOR if integrator else 0)) if privileged else 0.0
+    n_actor = OBS_DIM + (K.N_INTEGRATOR if integrator else 0)
+    if observe_actuators:
+        C[K.C_ACT_OBS] = float(n_actor)
+        n_actor += K.N_ACTUATOR_OBS
+    C[K.C_PRIV] = float(n_actor) if privileged else 0.0
     C.setflags(write=False)
     return C
+
+
+def observation_layout(integrator: bool = False, observe_actuators: bool = False):
+    """Names, scales and bounds of the entries a policy acts on: the ``v0`` entries, then the
+    integrator's (``integrator``), then the actuator positions (``observe_actuators``)."""
+    names = (OBS_NAMES + (INTEGRATOR_NAMES if integrator else ())
+             + (ACTUATOR_OBS_NAMES if observe_actuators else ()))
+    scales = np.concatenate([DEFAULT_SCALES, [INTEGRATOR_SCALE] * (K.N_INTEGRATOR * integrator),
+                             [1.0] * (K.N_ACTUATOR_OBS * observe_actuators)])
+    high = np.concatenate([OBS_HIGH, [10.0] * (K.N_INTEGRATOR * integrator),
+                           [1.0] * (K.N_ACTUATOR_OBS * observe_actuators)])
+    return names, scales, high
 
 
 #: Largest control period, s: the compiled step splits it into RK4 substeps of at most
@@ -178,6 +199,7 @@ class StationKeepingEnv(gym.Env):
     | 11-13 | airspeed in body axes u_a, v_a, w_a                 | 5         | 10    | m/s   |
     | 14-20 | previous normalized action (as applied, clipped)    | 1         | 1     | -     |
     | 21-23 | integrated position error: forward, right, down     | 10        | 10    | m s   |
+    | n-n+6 | actuator positions (`observe_actuators=True`)       | 1         | 1     | -     |
 
     Entries 21-23 (``integrator=True`` only): the time integral of the NED position error,
     run only while the measured distance to the station is below ``integrator_zone`` (5 m;
@@ -188,8 +210,16 @@ class StationKeepingEnv(gym.Env):
     white noise (:class:`airship_gym.envs.avionics.SensorModel`; the integrator integrates the
     measured position).
 
+    With ``observe_actuators=True`` the actuators' positions follow (``n`` = 21, or 24 with
+    the integrator; names ``act_<action>``), in normalized action units: where the lagged,
+    rate-limited engines, vectoring servo, fins and tail motor are at the end of the step, as
+    the engines' speed controllers and the servos' feedback report them (exact, no noise; with
+    ideal actuators, the command applied in the step, after the delay when there is one).
+    Zero, the zero action, at the episode start.
+
     With ``privileged=True`` the noise-free observation follows: entries ``n .. n + 20``
-    (``n`` = 21, or 24 with the integrator; names ``true_<name>``) are entries 0-20 as they
+    (``n`` = 21, plus 3 with the integrator and 7 with the actuator positions; names
+    ``true_<name>``) are entries 0-20 as they
     would be without sensor noise. They are for a critic in training (an asymmetric
     actor-critic, :mod:`agents.asymmetric`), not for a policy: a policy acts on the first
     ``actor_obs_dim`` entries alone.
@@ -289,6 +319,7 @@ class StationKeepingEnv(gym.Env):
     | `integrator_zone`   | 5.0           | m; the integrator holds beyond it; None: never |
     | `privileged`        | False         | append the noise-free observation (critics)    |
     | `calm_trim_only`    | False         | draw only airships with a calm-air trim        |
+    | `observe_actuators` | False         | observe the actuator positions                 |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -333,6 +364,7 @@ class StationKeepingEnv(gym.Env):
                  integrator: bool = False, parameter_ranges=None,
                  integrator_zone: float | None = INTEGRATOR_ZONE,
                  privileged: bool = False, calm_trim_only: bool = False,
+                 observe_actuators: bool = False,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -354,6 +386,7 @@ class StationKeepingEnv(gym.Env):
         self.command_delay = check_bool(command_delay, "command_delay")
         self.integrator = check_bool(integrator, "integrator")
         self.privileged = check_bool(privileged, "privileged")
+        self.observe_actuators = check_bool(observe_actuators, "observe_actuators")
         self.integrator_zone = (None if integrator_zone is None else
                                 check_real(integrator_zone, "integrator_zone", low=0.0,
                                            low_open=True))
@@ -413,12 +446,10 @@ class StationKeepingEnv(gym.Env):
 
         self.station = np.zeros(3)
         self.station.setflags(write=False)
-        n_obs = OBS_DIM + (K.N_INTEGRATOR if self.integrator else 0)
+        names, scales, high = observation_layout(self.integrator, self.observe_actuators)
+        n_obs = len(names)
         #: Entries a policy acts on (the privileged block, when on, follows them).
         self.actor_obs_dim = n_obs
-        scales = np.concatenate([DEFAULT_SCALES, [INTEGRATOR_SCALE] * K.N_INTEGRATOR])[:n_obs]
-        names = OBS_NAMES + (INTEGRATOR_NAMES if self.integrator else ())
-        high = np.concatenate([OBS_HIGH, [10.0] * K.N_INTEGRATOR])[:n_obs]
         if self.privileged:
             n_obs += K.N_PRIVILEGED
             scales = np.concatenate([scales, DEFAULT_SCALES])
@@ -437,7 +468,8 @@ class StationKeepingEnv(gym.Env):
                                   self.max_distance, self.max_angle, self.dt,
                                   self.obs_scales[:self.actor_obs_dim],
                                   self.actuators, self.sensor_noise, self.command_delay,
-                                  self.integrator, self.integrator_zone, self.privileged)
+                                  self.integrator, self.integrator_zone, self.privileged,
+                                  self.observe_actuators)
         self._E = np.zeros(K.E_SIZE)
         self._R = np.zeros(1, dtype=np.uint64)
         self._work = np.zeros(K.WORK_SHAPE)
