@@ -470,6 +470,16 @@ def test_wind_beyond_the_envelope_raises_naming_the_largest_wind():
         trim_station_keeping(m, (0.0, -1.0, 0.0), heading=0.0)
 
 
+def test_a_crosswind_at_a_fixed_heading_has_no_trim_and_the_message_gives_its_speed():
+    """A 2 m/s wind from starboard with the nose held north is beyond the envelope from that
+    direction (the vectored thrust has no side force), and the message names the wind's
+    horizontal speed, not a component of it."""
+    m = ag.AirshipModel(P0)
+    with pytest.raises(ValueError, match=r"no station-keeping trim: a 2 m/s wind from 90\.0 "
+                                         r"deg off the nose is beyond the envelope"):
+        trim_station_keeping(m, (0.0, -2.0, 0.0), heading=0.0)
+
+
 @pytest.mark.parametrize("speed", [0.5, 5.0])
 def test_off_the_nose_a_failed_direct_trim_falls_back_to_the_direction_continuation(
         speed, monkeypatch):

@@ -885,3 +885,28 @@ def test_termination_is_the_3d_distance_from_the_station_and_the_tilt_by_hand():
     assert code((0.0, 0.0, 0.0), phi=-0.51) == ATTITUDE
     assert code((0.0, 0.0, 0.0), theta=0.51) == ATTITUDE
     assert code((0.0, 6.0, 0.0), theta=0.51) == OUT_OF_RANGE  # the distance is checked first
+
+
+def test_the_lqr_gain_of_a_double_integrator_is_its_closed_form():
+    """``x'' = v`` with Bryson weights ``q_i = 1 / s_i^2``, ``rho = 1 / r^2``: the Riccati
+    solution gives ``K = [sqrt(q1 / rho), sqrt(q2 / rho + 2 sqrt(q1 / rho))]``; with
+    ``s = (2, 0.5)`` and ``r = 3`` that is ``[1.5, sqrt(39)]``."""
+    from agents.lqr import lqr_gain
+
+    K = lqr_gain(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
+                 state_scale=[2.0, 0.5], input_scale=[3.0])
+    np.testing.assert_allclose(K, [[1.5, math.sqrt(39.0)]], rtol=1e-9)
+
+
+def test_a_start_is_measured_from_the_station_at_the_origin_unless_one_is_given():
+    """``Envelope.check_state``: 99.5 m from the origin is inside the 100 m sphere, 100 m is
+    on it (refused); the same start from a station 1 m north is 100.5 m away."""
+    env = StationKeepingEnv()
+    x = np.zeros(12)
+    x[0] = -99.5
+    env.envelope.check_state(x, "start")
+    with pytest.raises(ValueError, match=r"start starts 100\.5 m from the station"):
+        env.envelope.check_state(x, "start", station=(1.0, 0.0, 0.0))
+    x[0] = 100.0
+    with pytest.raises(ValueError, match=r"start starts 100 m from the station"):
+        env.envelope.check_state(x, "start")

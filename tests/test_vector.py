@@ -351,3 +351,11 @@ def test_the_render_snapshots_are_the_rows_state_clock_and_distance():
     fresh._renderer = rec = Recorder()
     assert len(fresh.render()) == 1 and len(rec.snaps) == 1
     assert rec.snaps[0].trail.shape == (0, 3)
+
+
+def test_render_envs_zero_renders_no_sub_environment():
+    envs = StationKeepingVectorEnv(2, render_mode="rgb_array", render_envs=0)
+    assert envs.render_envs == 0
+    envs.reset(seed=0)
+    envs.step(np.zeros((2, 7), np.float32))
+    assert envs.render() == ()
