@@ -370,3 +370,13 @@ def test_a_policy_checks_an_env_given_as_its_pair_of_spaces():
         nominal.check_env((v0.observation_space, gym.spaces.Box(-1.0, 1.0, (6,))))
     with pytest.raises(TypeError, match="or an \\(observation_space, action_space\\) pair"):
         nominal.check_env((v0.observation_space, v0.action_space, None))
+
+
+def test_a_constant_policy_holds_its_action_clipped_to_the_bounds():
+    from agents.policies import ConstantPolicy
+
+    pol = ConstantPolicy([-1.5, 1.5, -0.5, 0.0, 2.0, -2.0, 0.25])
+    want = [-1.0, 1.0, -0.5, 0.0, 1.0, -1.0, 0.25]
+    np.testing.assert_array_equal(pol.action, want)
+    np.testing.assert_array_equal(pol.act(np.zeros(21)), want)
+    np.testing.assert_array_equal(pol.act(np.zeros((3, 21))), np.tile(want, (3, 1)))

@@ -243,6 +243,18 @@ def _normals(seed: int, n: int) -> np.ndarray:
     return out
 
 
+def test_normals_into_fills_its_slice_in_draw_order_and_nothing_else():
+    """Five normals from index 3: the generator's next five draws, in order, in out[3:8]."""
+    a, b = np.zeros(1, dtype=np.uint64), np.zeros(1, dtype=np.uint64)
+    rng.seed_state(a, 11)
+    rng.seed_state(b, 11)
+    out = np.full(10, np.nan)
+    rng.normals_into(a, out, 3, 5)
+    np.testing.assert_array_equal(out[3:8], [rng.normal(b) for _ in range(5)])
+    assert np.isnan(out[:3]).all() and np.isnan(out[8:]).all()
+    assert a[0] == b[0]  # the same number of draws taken
+
+
 def test_ziggurat_layers_have_the_common_area():
     k, w, f = rng._ziggurat_tables()
     m = 2.0 ** 52

@@ -220,6 +220,13 @@ def test_twr_and_rms_metrics_by_hand(monkeypatch):
     assert e["return"] == 400.0
 
 
+def test_twr_after_30_s_of_an_episode_one_step_past_30_s_is_that_step(monkeypatch):
+    """301 steps (30.1 s) at the station: one step after 30 s, inside both radii: 1 / 1."""
+    e = _run(monkeypatch, [[(0.0, 0.0, 0.0)] * 301])["episodes"][0]
+    assert e["steps"] == 301
+    assert e["twr5_after30"] == 1.0 and e["twr2_after30"] == 1.0
+
+
 def test_twr_counts_the_time_after_a_termination_as_outside(monkeypatch):
     """At the station throughout, terminated on step 199 (20 s of 40 s)."""
     e = _run(monkeypatch, [[(0.0, 0.0, 0.0)] * 400], ends={0: 199})["episodes"][0]

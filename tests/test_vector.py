@@ -359,3 +359,10 @@ def test_render_envs_zero_renders_no_sub_environment():
     envs.reset(seed=0)
     envs.step(np.zeros((2, 7), np.float32))
     assert envs.render() == ()
+
+
+def test_the_vector_env_defaults_to_one_airship():
+    envs = StationKeepingVectorEnv()
+    assert envs.num_envs == 1
+    obs, _ = envs.reset(seed=0)
+    assert obs.shape == (1, OBS_DIM)
