@@ -296,6 +296,27 @@ def test_the_trim_jacobian_differences_inward_at_a_bound():
         np.testing.assert_allclose(J[:, j], ref, rtol=0, atol=1e-5)
 
 
+def test_the_polish_moves_a_single_free_unknown_back_onto_the_trim():
+    """The 3 m/s headwind trim with its tail thrust nudged by 2 % of its scale: Newton
+    steps on that unknown alone (every other one held) bring the residual back below 1e-10,
+    and the unknown back to the trim's value."""
+    from airship_gym.analysis import trim as trim_mod
+
+    m = ag.AirshipModel(P0)
+    prob = trim_mod._station_problem(m, np.array([-3.0, 0.0, 0.0]), 0.0, np.zeros(3))
+    y, _ = trim_mod._solve(prob, [prob.guess()])
+    j = prob.n_att + 6  # the tail motor's thrust, zero at this trim, inside its bounds
+    assert prob.lo[j] + 0.05 < y[j] < prob.hi[j] - 0.05
+    bumped = y.copy()
+    bumped[j] += 0.02
+    assert np.linalg.norm(prob.g(bumped)) > 1e-3
+    free = np.zeros(y.size, dtype=bool)
+    free[j] = True
+    out = prob.polish(bumped, free=free)
+    assert np.linalg.norm(prob.g(out)) < 1e-10
+    np.testing.assert_allclose(out, y, rtol=0, atol=1e-9)
+
+
 def test_every_trim_sits_at_the_origin_by_default_and_translates_with_its_position():
     """The dynamics do not depend on where the airship is: a trim at (40, -25, -60) m is the
     trim at the origin (the default) moved there, attitude, velocities and action alike."""

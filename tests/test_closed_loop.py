@@ -441,6 +441,35 @@ def test_a_clipped_observation_entry_has_no_say_in_the_policy_jacobian():
     assert np.abs(J[:, keep]).max() > 1e-3
 
 
+def test_an_output_beyond_its_bound_has_no_row_in_the_policy_jacobian():
+    """The loop clips the action to [-1, 1]: an output the network puts at 1.5 or -1.5 (its
+    bias; the initial weights are 0.01 of a unit gain, so it stays beyond) does not move,
+    so its row of ``dpi/do`` is exactly zero; the other rows are the autograd Jacobian."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.policies import PPOPolicy
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu",
+                seed=0)
+    with torch.no_grad():
+        model.policy.action_net.bias[2] = 1.5
+        model.policy.action_net.bias[5] = -1.5
+    pol = PPOPolicy(model, np.zeros(21), np.ones(21), clip_obs=10.0, epsilon=0.0)
+    o = np.full(21, 0.3)
+    raw = pol.torch_mean(torch.as_tensor(pol.normalize(o)).reshape(1, -1))[0].detach()
+    assert 1.0 < raw[2] < 2.0 and -2.0 < raw[5] < -1.0
+    J = ClosedLoop(pol, AirshipModel(), WIND)._torch_jacobian(o)
+    np.testing.assert_array_equal(J[[2, 5], :], 0.0)
+    zt = torch.as_tensor(pol.normalize(o)).reshape(1, -1)
+    Jm = torch.autograd.functional.jacobian(lambda t: pol.torch_mean(t)[0], zt)
+    Jm = Jm.reshape(7, 21).double().numpy()
+    keep = [0, 1, 3, 4, 6]
+    np.testing.assert_allclose(J[keep], Jm[keep], rtol=1e-12, atol=0)
+    assert np.abs(J[keep]).max() > 1e-4
+
+
 def test_participation_factors_of_any_matrix_are_each_mode_s_shares():
     """A dense non-normal matrix: ``p_ki = |w_ki v_ki| / sum_k |w_ki v_ki|``, each mode's
     column sums to 1 (its rows do not), from scipy's left and right eigenvectors."""

@@ -502,3 +502,12 @@ def test_a_gust_from_a_bearing_takes_any_amplitude_from_zero():
     np.testing.assert_array_equal(calm.velocity(10.0), [0.0, 0.0, 0.0])
     with pytest.raises(ValueError, match="amplitude"):
         Gust.from_bearing(-0.1, 4.0, 90.0)
+
+
+def test_no_wind_is_still_air_everywhere():
+    from airship_gym.simulation.wind import NoWind
+
+    w = NoWind()
+    for t, pos in ((0.0, None), (12.5, (30.0, -4.0, -50.0))):
+        np.testing.assert_array_equal(w.velocity_ned(t, pos), [0.0, 0.0, 0.0])
+    assert repr(w) == "NoWind()"
