@@ -317,6 +317,29 @@ def test_the_polish_moves_a_single_free_unknown_back_onto_the_trim():
     np.testing.assert_allclose(out, y, rtol=0, atol=1e-9)
 
 
+def test_the_envelope_search_starts_from_its_best_feasible_trim(monkeypatch):
+    """The headwind envelope: the trims at 0.5 x 1.5^k m/s hold up to 12.81 m/s (k = 8);
+    the search for the largest holdable wind starts there (its wind unknown scaled by 1/10)
+    and climbs to the limit, 14.77 m/s."""
+    from airship_gym.analysis import trim as trim_mod
+
+    calls = []
+    real = trim_mod.minimize
+
+    def spy(fun, x0, **kw):
+        calls.append((np.array(x0, dtype=float), kw.get("bounds")))
+        return real(fun, x0, **kw)
+
+    monkeypatch.setattr(trim_mod, "minimize", spy)
+    m = ag.AirshipModel(P0)
+    U_max, _ = trim_mod._envelope_cached.__wrapped__(m.params, m.formulation, m.aerodynamics,
+                                                      0.0)
+    search = [x0 for x0, b in calls if b is not None and tuple(b[-1]) == (0.0, 20.0)]
+    assert len(search) == 1
+    assert search[0][-1] * 10.0 == pytest.approx(0.5 * 1.5 ** 8, rel=1e-12)
+    assert U_max == pytest.approx(14.7678, abs=1e-3)
+
+
 def test_every_trim_sits_at_the_origin_by_default_and_translates_with_its_position():
     """The dynamics do not depend on where the airship is: a trim at (40, -25, -60) m is the
     trim at the origin (the default) moved there, attitude, velocities and action alike."""

@@ -511,3 +511,18 @@ def test_no_wind_is_still_air_everywhere():
     for t, pos in ((0.0, None), (12.5, (30.0, -4.0, -50.0))):
         np.testing.assert_array_equal(w.velocity_ned(t, pos), [0.0, 0.0, 0.0])
     assert repr(w) == "NoWind()"
+
+
+def test_a_mean_wind_at_the_calm_speed_is_calm_air_with_its_axes_north():
+    """At or below ``CALM_SPEED`` the turbulence's u axis points north whatever the wind's
+    direction, in the class and in the env's packed coefficients; just above, along it."""
+    from airship_gym.simulation.wind import C_COS, C_SIN, CALM_SPEED, _handbook_coefficients
+
+    east = np.array([0.0, CALM_SPEED, 0.0])
+    assert DrydenTurbulence(east).azimuth == 0.0
+    c = _handbook_coefficients(east, 1.0, 0.1)
+    assert (c[C_COS], c[C_SIN]) == (1.0, 0.0)
+    above = np.array([0.0, 2.0 * CALM_SPEED, 0.0])
+    assert DrydenTurbulence(above).azimuth == pytest.approx(math.pi / 2, abs=1e-15)
+    c = _handbook_coefficients(above, 1.0, 0.1)
+    assert c[C_SIN] == pytest.approx(1.0, abs=1e-15)

@@ -97,7 +97,7 @@ Z0_FT = 0.15
 #: Altitude range (ft) of the low-altitude relations; altitudes outside are clamped into it.
 H_MIN_FT = 10.0
 H_MAX_FT = 1000.0
-#: Horizontal mean wind (m/s) below which the air counts as calm (u axis north).
+#: Horizontal mean wind (m/s) at or below which the air counts as calm (u axis north).
 CALM_SPEED = 1e-9
 
 #: Filter states: ``s[0]`` the u velocity (m/s); ``s[1:3]`` the v filter, ``s[3:5]`` the w
