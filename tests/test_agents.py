@@ -380,3 +380,15 @@ def test_a_constant_policy_holds_its_action_clipped_to_the_bounds():
     np.testing.assert_array_equal(pol.action, want)
     np.testing.assert_array_equal(pol.act(np.zeros(21)), want)
     np.testing.assert_array_equal(pol.act(np.zeros((3, 21))), np.tile(want, (3, 1)))
+
+
+def test_every_policy_observation_size_maps_to_its_env_layout():
+    """21: ``v0``; 24: the integrator; 28: the actuator positions; 31: both."""
+    from agents.policies import POLICY_OBS_DIMS, _expected_spaces
+
+    assert POLICY_OBS_DIMS == (21, 24, 28, 31)
+    for n in POLICY_OBS_DIMS:
+        obs, act = _expected_spaces(n)
+        assert obs.shape == (n,) and act.shape == (7,)
+    obs, _ = _expected_spaces(28)
+    np.testing.assert_array_equal(obs.high[21:], 1.0)  # actuator positions, not integrals

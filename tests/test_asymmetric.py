@@ -192,3 +192,21 @@ def test_warm_start_into_the_asymmetric_policy_keeps_the_source_and_seeds_the_bl
         v_src = src_model.policy.predict_values(torch.as_tensor(src_norm, dtype=torch.float32))
     np.testing.assert_allclose(v.numpy(), v_src.numpy(), rtol=0, atol=1e-5)
     venv.close()
+
+
+def test_warm_start_from_a_v1_source_seeds_the_block_from_its_v0_entries():
+    """From the robust (24-entry) source into an asymmetric v1 policy, whose actor sees
+    exactly those 24: the block's statistics are the source's first 21, the actor's all 24."""
+    hp = with_registered_env_kwargs(load_hyperparams(env_id=ROBUST_ENV_ID, overrides=TINY_HP),
+                                    ROBUST_ENV_ID)
+    venv = make_training_env(hp, seed=0)
+    model = make_model(hp, venv, seed=0)
+    info = warm_start(model, "robust")
+    assert info["obs_dim"] == (24, 45)
+    src = ROOT / "agents" / "pretrained" / "ppo_robust" / "vecnormalize.pkl"
+    with open(src, "rb") as fh:
+        src_vn = pickle.load(fh)
+    np.testing.assert_array_equal(venv.obs_rms.mean[:24], src_vn.obs_rms.mean)
+    np.testing.assert_array_equal(venv.obs_rms.mean[24:], src_vn.obs_rms.mean[:21])
+    np.testing.assert_array_equal(venv.obs_rms.var[24:], src_vn.obs_rms.var[:21])
+    venv.close()

@@ -917,3 +917,12 @@ def test_a_start_is_measured_from_the_station_at_the_origin_unless_one_is_given(
     x[0] = 100.0
     with pytest.raises(ValueError, match=r"start starts 100 m from the station"):
         env.envelope.check_state(x, "start")
+
+
+def test_the_envelope_terminates_at_90_deg_of_roll_or_pitch_by_default():
+    from airship_gym import AirshipParams
+    from airship_gym.envs.sampling import Envelope
+
+    for e in (Envelope.of(AirshipParams.as800()), Envelope(wind_horizontal=10.0,
+                                                        wind_vertical=2.0)):
+        assert e.max_angle == math.pi / 2 and e.max_distance == math.inf

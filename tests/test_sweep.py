@@ -71,6 +71,22 @@ def test_probability_of_improvement_by_hand():
         agg.probability_of_improvement(np.ones((2, 2)), np.ones((2, 3)))
 
 
+def test_the_intervals_are_seeded_with_0_by_default():
+    """The reports' default seed is 0: the defaults reproduce seed 0's intervals exactly and
+    seed 1 gives others."""
+    rng = np.random.default_rng(4)
+    scores = {"a": rng.uniform(0.5, 1.0, (4, 5)), "b": rng.uniform(0.4, 0.9, (4, 5))}
+    assert agg.interval_estimates(scores, reps=200) == \
+        agg.interval_estimates(scores, reps=200, seed=0)
+    assert agg.interval_estimates(scores, reps=200) != \
+        agg.interval_estimates(scores, reps=200, seed=1)
+    pairs = [("a", "b")]
+    assert agg.improvement_estimates(scores, pairs, reps=200) == \
+        agg.improvement_estimates(scores, pairs, reps=200, seed=0)
+    assert agg.improvement_estimates(scores, pairs, reps=200) != \
+        agg.improvement_estimates(scores, pairs, reps=200, seed=1)
+
+
 def test_stratified_intervals():
     # every seed scores the same in each bin: a stratified bootstrap (runs resampled within
     # each bin) reproduces the matrix, so both intervals collapse onto the point

@@ -366,3 +366,11 @@ def test_the_vector_env_defaults_to_one_airship():
     assert envs.num_envs == 1
     obs, _ = envs.reset(seed=0)
     assert obs.shape == (1, OBS_DIM)
+
+
+def test_from_256_airships_the_vector_env_steps_on_every_core():
+    import os
+
+    assert StationKeepingVectorEnv(255).num_threads == 1
+    assert StationKeepingVectorEnv(256).num_threads == min(os.cpu_count() or 1, 256)
+    assert StationKeepingVectorEnv(256, num_threads=1).num_threads == 1
