@@ -132,11 +132,31 @@ INPUT_SCALE = np.array([8.0, 8.0, 0.3, 0.3, 0.3, 3.0])
 
 
 def lqr_gain(A, B, state_scale=STATE_SCALE, input_scale=INPUT_SCALE) -> np.ndarray:
-    """Continuous LQR gain ``K`` (``v = -K x``) with Bryson weights."""
+    """Continuous LQR gain ``K`` (``v = -K x``) with Bryson weights.
+
+    Where the pair is not stabilizable (the calm hover: with no airspeed the fins do nothing
+    and the tail motor alone moves the sideways motion, the roll and the yaw, so two
+    combinations of them cannot be moved, :func:`airship_gym.analysis.controllable_rank` 10 of
+    12), the Riccati equation has no stabilizing solution and is solved on the controllable
+    subspace (:func:`controllable_basis`), as :func:`lqi_gain` does; the uncontrollable
+    directions get no feedback and their two poles stay at 0.
+    """
     Q = np.diag(1.0 / np.asarray(state_scale) ** 2)
     R = np.diag(1.0 / np.asarray(input_scale) ** 2)
-    P = solve_continuous_are(A, B, Q, R)
-    return np.linalg.solve(R, B.T @ P)
+    return _care_gain(np.asarray(A, dtype=np.float64), np.asarray(B, dtype=np.float64), Q, R)
+
+
+def _care_gain(A, B, Q, R) -> np.ndarray:
+    """``R^-1 B' P`` of the stabilizing Riccati solution; on the controllable subspace where
+    the pair is not controllable (decided by the rank, not by whether the solver happens to
+    return on an ill-posed problem, so the gain is the same whatever the LAPACK rounding)."""
+    T = controllable_basis(A, B)
+    if T.shape[1] == A.shape[0]:
+        P = solve_continuous_are(A, B, Q, R)
+        return np.linalg.solve(R, B.T @ P)
+    Br = T.T @ B
+    P = solve_continuous_are(T.T @ A @ T, Br, T.T @ Q @ T, R)
+    return np.linalg.solve(R, Br.T @ P) @ T.T
 
 
 @dataclass
@@ -372,14 +392,7 @@ def lqi_gain(A, B, state_scale=STATE_SCALE, input_scale=INPUT_SCALE,
     Aa, Ba = augment(A, B)
     Q = np.diag(1.0 / np.concatenate([np.asarray(state_scale, dtype=np.float64), xs]) ** 2)
     R = np.diag(1.0 / np.asarray(input_scale, dtype=np.float64) ** 2)
-    try:
-        P = solve_continuous_are(Aa, Ba, Q, R)
-        return np.linalg.solve(R, Ba.T @ P)
-    except (np.linalg.LinAlgError, ValueError):
-        T = controllable_basis(Aa, Ba)
-        Br = T.T @ Ba
-        P = solve_continuous_are(T.T @ Aa @ T, Br, T.T @ Q @ T, R)
-        return np.linalg.solve(R, Br.T @ P) @ T.T
+    return _care_gain(Aa, Ba, Q, R)
 
 
 @dataclass

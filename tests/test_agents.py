@@ -94,11 +94,15 @@ def test_lqr_closed_loop_is_stable_at_every_scheduled_headwind(lqr):
     for i, s in enumerate(sch.speeds):
         ev, vec = np.linalg.eig(sch.A[i] - sch.B[i] @ sch.K[i])
         if s == 0.0:
-            # calm air, engines off at trim: the tail motor is the only lateral actuator and
-            # it also yaws, so at a fixed heading the sideways position is not controllable
+            # calm air, engines off at trim: the tail motor is the only lateral actuator (the
+            # fins need airspeed) and it also yaws and rolls, so two lateral directions cannot
+            # be moved; they get no feedback and keep their poles at 0. At the symmetric trim
+            # the lateral states (E, roll, heading, v, p, r) decouple from the longitudinal
+            # ones, so those modes have no longitudinal part.
             neutral = np.abs(ev) < 1e-6
             assert neutral.sum() == 2 and np.max(ev.real) < 1e-6
-            assert np.all(np.abs(vec[1, neutral]) > 0.99)  # along E (sideways)
+            np.testing.assert_allclose(vec[0::2][:, neutral], 0.0, atol=1e-6)
+            assert np.all(ev.real[~neutral] < -0.05)
         else:
             assert np.max(ev.real) < -0.01, s
 

@@ -905,6 +905,49 @@ def test_the_lqr_gain_of_a_double_integrator_is_its_closed_form():
     np.testing.assert_allclose(K, [[1.5, math.sqrt(39.0)]], rtol=1e-9)
 
 
+def test_the_lqr_of_a_pair_with_an_uncontrollable_integrator_is_the_controllable_part_s():
+    """The double integrator above beside a third state that no input moves and that does
+    not move (``x3' = 0``, a pole at 0 on the imaginary axis: no stabilizing Riccati solution
+    exists for the whole pair). The gain is the double integrator's closed form, with nothing
+    on the third state, and in a rotated basis the same gain rotated; the loop keeps the
+    uncontrollable pole at 0 and puts the other two where the closed form does."""
+    from agents.lqr import lqr_gain
+
+    A = np.zeros((3, 3))
+    A[0, 1] = 1.0
+    B = np.array([[0.0], [1.0], [0.0]])
+    K = lqr_gain(A, B, state_scale=[2.0, 0.5, 1.0], input_scale=[3.0])
+    np.testing.assert_allclose(K, [[1.5, math.sqrt(39.0), 0.0]], rtol=1e-9, atol=1e-12)
+    # s^2 + sqrt(39) s + 1.5 = 0, and the third pole at 0
+    poles = np.sort_complex(np.linalg.eigvals(A - B @ K))
+    expected = np.sort_complex(np.append(np.roots([1.0, math.sqrt(39.0), 1.5]), 0.0))
+    np.testing.assert_allclose(poles, expected, atol=1e-9)
+    # the same problem with the uncontrollable state coupled in a rotated basis: x = T z
+    c, s = math.cos(0.3), math.sin(0.3)
+    T = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    Kz = lqr_gain(T.T @ A @ T, T.T @ B, state_scale=[2.0, 0.5, 0.5], input_scale=[3.0])
+    # weights are diagonal only in x; with q2 = q3 = 4 the rotation leaves Q = diag(1/4, 4, 4)
+    Kx = lqr_gain(A, B, state_scale=[2.0, 0.5, 0.5], input_scale=[3.0])
+    np.testing.assert_allclose(Kz, Kx @ T, rtol=1e-9, atol=1e-12)
+
+
+def test_the_calm_hover_lqr_leaves_only_its_two_uncontrollable_poles_at_zero():
+    """At the calm hover the fins do nothing and the tail motor alone moves the sideways
+    motion, roll and yaw: rank 10 of 12. The schedule's gain there stabilizes the other ten
+    modes and gives the two that no input moves no feedback (they stay at 0)."""
+    from agents.lqr import controllable_basis, design_schedule
+
+    sch = design_schedule(wind_max=0.5)
+    A, B, K = sch.A[0], sch.B[0], sch.K[0]
+    T = controllable_basis(A, B)
+    assert sch.speeds[0] == 0.0 and T.shape[1] == 10
+    N = np.linalg.svd(np.eye(12) - T @ T.T)[0][:, :2]  # the uncontrollable directions
+    np.testing.assert_allclose(K @ N, 0.0, atol=1e-9)
+    s = np.linalg.eigvals(A - B @ K)
+    s = s[np.argsort(-s.real)]
+    np.testing.assert_allclose(s[:2], 0.0, atol=1e-7)
+    assert np.all(s[2:].real < -0.05)
+
 def test_a_start_is_measured_from_the_station_at_the_origin_unless_one_is_given():
     """``Envelope.check_state``: 99.5 m from the origin is inside the 100 m sphere, 100 m is
     on it (refused); the same start from a station 1 m north is 100.5 m away."""
