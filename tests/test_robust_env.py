@@ -81,6 +81,23 @@ def test_as_built_actuators_come_from_the_data_file_in_normalized_units():
     np.testing.assert_allclose(rate, [2.0, 2.0, 1.0, 4.0, 4.0, 4.0, math.inf])
 
 
+def test_a_rate_limited_tail_motor_slews_its_thrust_at_the_given_fraction_per_second():
+    """The tail action is the thrust over its maximum (-5..+5 N <-> -1..1), so a tail rate of
+    0.5 of the full thrust per second moves the action 0.5 per second: from off to full
+    starboard thrust in 2 s, 0.25 N per 0.1 s step."""
+    low, high = AirshipModel().action_low, AirshipModel().action_high
+    assert ActuatorModel(tail_rate=0.5).normalized(low, high)[1][6] == 0.5
+    env = StationKeepingEnv(actuators={"tail_tau": 0.0, "tail_rate": 0.5})
+    env.reset(seed=0, options={"initial_state": CALM_AT_REST, "wind_ned": [0.0, 0.0, 0.0]})
+    a = np.zeros(7)
+    a[0] = a[1] = -1.0  # engines off
+    a[6] = 1.0
+    for k in range(1, 25):
+        env.step(a)
+        assert env.actuator_state[6] == pytest.approx(min(1.0, 0.05 * k), abs=1e-12)
+        assert env.actuator_state[6] * 5.0 == pytest.approx(min(5.0, 0.25 * k), abs=1e-11)
+
+
 def test_env_vectoring_follows_the_rate_limited_lag():
     env = StationKeepingEnv(actuators=True)
     env.reset(seed=0, options={"initial_state": CALM_AT_REST, "wind_ned": [0.0, 0.0, 0.0]})

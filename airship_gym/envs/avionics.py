@@ -88,7 +88,7 @@ class ActuatorModel:
     fin_tau: float = 0.0
     fin_rate: float = math.inf         # deg/s
     tail_tau: float = 0.0
-    tail_rate: float = math.inf        # fraction of full tail thrust per second
+    tail_rate: float = math.inf        # fraction of the full tail thrust (either way) per second
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -128,7 +128,7 @@ class ActuatorModel:
         rate[0:2] = 2.0 * self.engine_rate               # speed fraction 0..1 <-> a -1..1
         rate[2] = 2.0 * math.radians(self.vectoring_rate) / span[2]
         rate[3:6] = 2.0 * math.radians(self.fin_rate) / span[3:6]
-        rate[6] = 2.0 * self.tail_rate
+        rate[6] = self.tail_rate                         # thrust fraction -1..1 <-> a -1..1
         return tau, rate
 
 
