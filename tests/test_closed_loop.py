@@ -350,6 +350,20 @@ def test_loop_arguments_are_checked(design):
 
 
 # ----------------------------------------------------------------------------- mode names
+def test_participation_falls_back_to_the_right_vector_only_below_an_overlap_of_1e_14():
+    """``[[0, 1], [e, 0]]`` has the poles ``+/-sqrt(e)``, right vectors ``(1, +/-sqrt(e))``
+    and left ones ``(+/-sqrt(e), 1)``: each state takes half of each mode for every ``e > 0``,
+    and the products of the unit vectors sum to ``2 sqrt(e) / (1 + e)``. Where that overlap
+    is below 1e-14 (``e = 1e-29``: 6.3e-15; the Jordan block ``e = 0``), left and right are
+    numerically orthogonal and the shares are the right vector's squares (the first state's
+    alone); at ``e = 4e-29`` (1.26e-14) the products still count."""
+    for e, share in ((1e-20, 0.5), (4e-29, 0.5), (1e-29, 1.0), (0.0, 1.0)):
+        mu, V, P = participation(np.array([[0.0, 1.0], [e, 0.0]]))
+        np.testing.assert_allclose(np.sort(mu.real), [-math.sqrt(e), math.sqrt(e)], atol=1e-20)
+        np.testing.assert_allclose(P, [[share, share], [1.0 - share, 1.0 - share]],
+                                   atol=1e-12, err_msg=str(e))
+
+
 def test_participation_factors_of_a_triangular_matrix_are_its_diagonal():
     """Upper triangular: mode i lives in state i alone (its left eigenvector has no entry
     before i, its right one none after), however strong the coupling. A strong coupling of
