@@ -118,6 +118,9 @@ def test_mass_matrix_margin_is_the_smallest_cholesky_pivot_against_the_norm(seed
             M = _with_pivots(d, seed)
             assert np.allclose(np.diag(np.linalg.cholesky(M)) ** 2, d)
             assert positive_definite_with_margin(M) is expect, (last, factor)
+            # the margin is relative: the same answer for the matrix in any units
+            for scale in (1e-3, 1e3):
+                assert positive_definite_with_margin(scale * M) is expect, (last, scale)
     assert positive_definite_with_margin(-np.eye(6)) is False
 
 

@@ -137,6 +137,19 @@ def test_heaviness_disturbance_is_the_model_right_hand_side_at_the_trim(schedule
     np.testing.assert_allclose(f, _heaviness_disturbance(schedule, i, HEAVINESS), atol=1e-12)
 
 
+def test_a_new_lqi_starts_with_its_three_integrators_at_zero(schedule):
+    """Built, before any ``reset()``: the memory is the three integrators, zero, and the first
+    action is the one after a reset."""
+    obs = np.zeros(24)
+    fresh = LQIPolicy.design(schedule=schedule)
+    assert fresh.memory_size == 3
+    np.testing.assert_array_equal(fresh.get_memory(), np.zeros(3))
+    a = fresh.act(obs)
+    other = LQIPolicy.design(schedule=schedule)
+    other.reset()
+    np.testing.assert_array_equal(a, other.act(obs))
+
+
 def test_policy_applies_the_designed_integral_gain(lqi, schedule):
     """At a grid wind the law is linear in the memory: ``dv/dxi = -K_i`` exactly, and one
     step advances ``xi`` by ``dt e`` (inside the linear region)."""

@@ -314,6 +314,20 @@ def test_ppo_trains_on_the_adapter_under_vecnormalize_and_vecmonitor():
     assert venv.obs_rms.count > 500
 
 
+def test_the_single_env_s_render_clock_starts_at_zero_at_every_reset():
+    """The env's snapshot for its renderer (no display library needed): the clock is
+    ``k dt`` after ``k`` steps of an episode, from 0 again after the next reset."""
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    env = StationKeepingEnv(render_mode="rgb_array")
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        assert env.render_snapshot().time == 0.0
+        for _ in range(4):
+            env.step(np.zeros(7, np.float32))
+        assert env.render_snapshot().time == pytest.approx(4 * env.dt, rel=1e-15)
+
+
 def test_the_render_snapshots_are_the_rows_state_clock_and_distance():
     """What the vector env hands its renderer for each rendered row after k steps: the row's
     state, station and wind of the step, its clock ``k dt`` and its distance; the renderer

@@ -211,6 +211,7 @@ def test_series_is_deterministic_per_seed_and_differs_across_seeds():
     assert np.array_equal(a, b)
     assert np.max(np.abs(a - c)) > 0.5
     assert np.array_equal(_short(seed=3).series(200, 0.1), a[:200])   # prefix
+    assert _short(seed=3).series(0, 0.1).shape == (0, 3)                # the empty prefix
     t = DrydenTurbulence((1.0, 0.0, 0.0))                               # seed drawn once
     assert np.array_equal(t.series(50, 0.1), t.series(50, 0.1))
 
