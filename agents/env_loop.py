@@ -4,7 +4,9 @@ command and integrator, stepped by the environment's own compiled step.
 :class:`EnvLoop` extends :class:`agents.closed_loop.ClosedLoop` with the plant-side states
 the environment keeps beside the airship's 12 (``airship_gym.envs.kernels``): the actuator
 positions (7, with ``actuators``), the delayed command (7, with ``command_delay``) and the
-integrated position error (3, with ``integrator``, the ``v1`` observation). Its ``phi`` and
+integrated position error (3, with ``integrator``, the ``v1`` observation) and the
+disturbance observer's estimate (6, with ``observe_disturbance``; its model is the AS800 as
+shipped, the airship the policies train on, whatever airship the loop flies). Its ``phi`` and
 ``obs`` are :func:`airship_gym.envs.kernels.step_core` and
 :func:`~airship_gym.envs.kernels.measure_into` on a scratch row with the sensor noise, the
 turbulence and the gusts off and the mean wind held: the very code the environments run, so
@@ -28,7 +30,8 @@ __all__ = ["LOOP_KWARGS", "EnvLoop", "env_loop_class", "loop_kwargs"]
 
 #: Environment arguments that shape the deterministic loop (the rest, noise, turbulence,
 #: gusts and randomization, is what the check holds still or replaces by the model).
-LOOP_KWARGS = ("actuators", "command_delay", "integrator", "observe_actuators")
+LOOP_KWARGS = ("actuators", "command_delay", "integrator", "observe_actuators",
+               "observe_disturbance")
 
 
 def loop_kwargs(env_kwargs: dict | None) -> dict:
@@ -44,12 +47,13 @@ class EnvLoop(ClosedLoop):
     policy, model, wind_ned, dt, station
         As for :class:`~agents.closed_loop.ClosedLoop`.
     env_kwargs : dict, optional
-        The env's ``actuators``, ``command_delay``, ``integrator`` and ``observe_actuators``
-        (others are ignored).
+        The env's ``actuators``, ``command_delay``, ``integrator``, ``observe_actuators``
+        and ``observe_disturbance`` (others are ignored).
 
     Notes
     -----
-    The plant state is ``x = (airship 12, actuators 7?, delayed command 7?, integrator 3?)``,
+    The plant state is ``x = (airship 12, actuators 7?, delayed command 7?, integrator 3?,
+    disturbance estimate 6?)``,
     the parts present in this order when their option is on (the actuators also when they
     are ideal but observed: their state is then the command applied in the last step).
     """
@@ -68,12 +72,20 @@ class EnvLoop(ClosedLoop):
             self._slots.append((K.E_DELAY, 7, "delayed command"))
         if env.integrator:
             self._slots.append((K.E_INT, 3, "integrator"))
+        if env.observe_disturbance:
+            self._slots.append((K.E_DOB, K.N_DISTURBANCE, "disturbance observer"))
         n_plant = sum(n for _, n, _ in self._slots)
         super().__init__(policy, model, wind_ned, dt=dt, station=station, n_plant=n_plant)
         if model.aero != env.model.aero:
             raise ValueError("EnvLoop flies the env's full aerodynamics; the model has "
                              f"{model.aerodynamics!r}")
         self._C = env._C
+        if env.observe_disturbance:  # the observer's model: the AS800 the policy trained on
+            C = env._C.copy()
+            nominal = StationKeepingEnv(formulation=model.formulation, dt=dt, **kw)._C
+            C[K.C_PNOM:K.C_PNOM + K.P_SIZE] = nominal[K.C_PNOM:K.C_PNOM + K.P_SIZE]
+            C.setflags(write=False)
+            self._C = C
         self._P = np.ascontiguousarray(model.P)
         self._R = np.zeros(1, dtype=np.uint64)
         self._work = np.zeros(K.WORK_SHAPE)
@@ -158,7 +170,8 @@ def env_loop_class(env_kwargs: dict | None):
     kw = loop_kwargs(env_kwargs)
     probe = StationKeepingEnv(**kw)
     if (probe.actuators is None or probe.actuators.ideal) and not probe.command_delay \
-            and not probe.integrator and not probe.observe_actuators:
+            and not probe.integrator and not probe.observe_actuators \
+            and not probe.observe_disturbance:
         return ClosedLoop
 
     def make(policy, model, wind_ned, dt=0.1, station=(0.0, 0.0, 0.0)):

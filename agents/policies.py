@@ -107,11 +107,15 @@ PRETRAINED = {"pretrained": ("ppo_robust", "ppo-robust"),
               "robust": ("ppo_robust", "ppo-robust"),
               "nominal": ("ppo_station_keeping", "ppo-nominal")}
 #: Observation sizes of the station-keeping envs a PPO policy may be trained on: ``v0`` (21),
-#: ``v1`` (24, the integrator appended), and each with the actuator positions appended
-#: (``observe_actuators``: 28 and 31).
-POLICY_OBS_DIMS = (21, 24, 28, 31)
-#: ``(integrator, observe_actuators)`` of each size of :data:`POLICY_OBS_DIMS`.
-_LAYOUTS = {21: (False, False), 24: (True, False), 28: (False, True), 31: (True, True)}
+#: ``v1`` (24, the integrator appended), each with the actuator positions appended
+#: (``observe_actuators``: 28 and 31), and each of those four with the disturbance estimate
+#: appended (``observe_disturbance``: 27, 30, 34 and 37).
+POLICY_OBS_DIMS = (21, 24, 27, 28, 30, 31, 34, 37)
+#: ``(integrator, observe_actuators, observe_disturbance)`` of each size of
+#: :data:`POLICY_OBS_DIMS`.
+_LAYOUTS = {21: (False, False, False), 24: (True, False, False), 28: (False, True, False),
+            31: (True, True, False), 27: (False, False, True), 30: (True, False, True),
+            34: (False, True, True), 37: (True, True, True)}
 #: Entries of the privileged block an asymmetric critic also sees (``privileged=True``).
 PRIVILEGED_DIM = 21
 
@@ -143,9 +147,9 @@ def _expected_spaces(obs_dim: int, privileged: bool = False):
     observations for the actor (and the privileged block after them, if ``privileged``)."""
     from airship_gym.envs import StationKeepingEnv
 
-    integrator, actuators = _LAYOUTS[obs_dim]
+    integrator, actuators, disturbance = _LAYOUTS[obs_dim]
     env = StationKeepingEnv(integrator=integrator, observe_actuators=actuators,
-                            privileged=privileged)
+                            observe_disturbance=disturbance, privileged=privileged)
     return env.observation_space, env.action_space
 
 
@@ -181,8 +185,9 @@ def _check_model(model, path: Path, frame_stack: int = 1) -> int:
                          + (f" (its actor sees {actor})" if privileged else "")
                          + (f" ({frame_stack} stacked frames)" if frame_stack > 1 else "")
                          + "; a station-keeping policy observes Box of shape (21,) (v0) or "
-                         "(24,) (v1, the integrator), 7 more with the actuator positions, an "
-                         "asymmetric critic 21 more, stacked frames that many times more: "
+                         "(24,) (v1, the integrator), 7 more with the actuator positions, 6 "
+                         "more with the disturbance estimate, an asymmetric critic 21 more, "
+                         "stacked frames that many times more: "
                          "this model was trained on another env")
     n = int(obs_space.shape[0]) // frame_stack
     want_obs, want_act = _expected_spaces(n - PRIVILEGED_DIM if privileged else n, privileged)
@@ -446,7 +451,8 @@ class PPOPolicy(Memoryless):
 
         kw = observation_kwargs(self)
         names = observation_layout(kw.get("integrator", False),
-                                   kw.get("observe_actuators", False))[0]
+                                   kw.get("observe_actuators", False),
+                                   kw.get("observe_disturbance", False))[0]
         return [f"{n}[t-{j}]" for j in range(self.frame_stack - 1, 0, -1) for n in names]
 
     def reset(self) -> None:
@@ -558,11 +564,11 @@ class ConstantPolicy(Memoryless):
 
 def observation_kwargs(policy) -> dict:
     """The env keyword arguments that shape what ``policy`` observes: ``observe_actuators``
-    True for a policy trained with it, ``integrator`` True (and the ``integrator_zone`` of its
-    training run, if it set one) for a policy that acts on more entries than the ``v0`` ones
-    and those, nothing for one that acts on the ``v0`` entries alone (the LQR, the LQI, ``v0``
-    policies)."""
-    from airship_gym.envs.kernels import N_ACTUATOR_OBS
+    and ``observe_disturbance`` True for a policy trained with them, ``integrator`` True (and
+    the ``integrator_zone`` of its training run, if it set one) for a policy that acts on more
+    entries than the ``v0`` ones and those, nothing for one that acts on the ``v0`` entries
+    alone (the LQR, the LQI, ``v0`` policies)."""
+    from airship_gym.envs.kernels import N_ACTUATOR_OBS, N_DISTURBANCE
     from airship_gym.envs.observation import OBS_DIM
 
     trained = getattr(policy, "env_kwargs", None) or {}
@@ -571,6 +577,9 @@ def observation_kwargs(policy) -> dict:
     if trained.get("observe_actuators") is True:
         out["observe_actuators"] = True
         n += N_ACTUATOR_OBS
+    if trained.get("observe_disturbance") is True:
+        out["observe_disturbance"] = True
+        n += N_DISTURBANCE
     if int(getattr(policy, "obs_dim", OBS_DIM)) <= n:
         return out
     out["integrator"] = True

@@ -387,12 +387,16 @@ def test_a_constant_policy_holds_its_action_clipped_to_the_bounds():
 
 
 def test_every_policy_observation_size_maps_to_its_env_layout():
-    """21: ``v0``; 24: the integrator; 28: the actuator positions; 31: both."""
+    """21: ``v0``; 24: the integrator; 28: the actuator positions; 31: both; each with the
+    six disturbance entries: 27, 30, 34, 37."""
     from agents.policies import POLICY_OBS_DIMS, _expected_spaces
 
-    assert POLICY_OBS_DIMS == (21, 24, 28, 31)
+    assert POLICY_OBS_DIMS == (21, 24, 27, 28, 30, 31, 34, 37)
     for n in POLICY_OBS_DIMS:
         obs, act = _expected_spaces(n)
         assert obs.shape == (n,) and act.shape == (7,)
     obs, _ = _expected_spaces(28)
     np.testing.assert_array_equal(obs.high[21:], 1.0)  # actuator positions, not integrals
+    obs, _ = _expected_spaces(34)  # actuator positions, then the disturbance estimate
+    np.testing.assert_array_equal(obs.high[21:28], 1.0)
+    np.testing.assert_array_equal(obs.high[28:], 10.0)

@@ -402,9 +402,20 @@ def test_step_before_reset_is_refused():
 
 
 def test_kernel_layout_has_no_overlaps():
-    starts = sorted((getattr(K, n), n) for n in dir(K) if n.startswith("E_") and n != "E_SIZE")
-    assert starts[-1][0] < K.E_SIZE
-    assert K.E_TC + K.TURB_COEF_SIZE == K.E_SIZE
+    """Every block of the ``E`` row starts where the one before it ends, the last ends at
+    ``E_SIZE``."""
+    from airship_gym.simulation.wind import GUST_SIZE, TURB_STATES
+
+    sizes = {"E_X": 12, "E_PREV": 7, "E_WIND": 3, "E_STATION": 3, "E_REWARD": 1, "E_DIST": 1,
+             "E_TERMS": K.N_TERMS, "E_MEAN": 3, "E_TIME": 1, "E_TON": 1, "E_TS": TURB_STATES,
+             "E_GUST": GUST_SIZE, "E_ACT": 7, "E_DELAY": 7, "E_INT": K.N_INTEGRATOR,
+             "E_GAIN": 2, "E_WSTEP": 3, "E_TC": K.TURB_COEF_SIZE, "E_DOB": K.N_DISTURBANCE,
+             "E_DN": K.N_DISTURBANCE}
+    assert {n for n in dir(K) if n.startswith("E_") and n != "E_SIZE"} == set(sizes)
+    blocks = sorted((getattr(K, n), n) for n in sizes)
+    assert blocks[0][0] == 0
+    for (start, name), (nxt, _) in zip(blocks, blocks[1:] + [(K.E_SIZE, "end")]):
+        assert start + sizes[name] == nxt, name
 
 
 # ----------------------------------------------------------------------------- curriculum

@@ -20,7 +20,8 @@ step (3) | station (3) | outputs: reward, distance, the six reward terms | mean 
 time (1) | turbulence on (1) and filter state (5) | gust (6) | actuator positions (7,
 normalized; with ideal actuators the command applied in the last step) | delayed command (7)
 | integrated position error (3, NED, m s) | thrust gains of engines and tail (2) | wind of the
-last step (3) | turbulence coefficients.
+last step (3) | turbulence coefficients | disturbance estimate (6, body axes, m/s^2 and
+rad/s^2) | the observer's velocity noise of the last measurement (6).
 
 ``C`` (:data:`C_SIZE`): action low (7) | action high (7) | reward weights and radius (7) |
 max distance | max roll/pitch | dt | RK4 substeps | formulation | aero mode | observation
@@ -28,7 +29,9 @@ scales (31) | actuators on | command delay on | sensor noise on | integrator on 
 clamp (m s) | integrator scale (m s) | integrator error clamp (m) | integrator zone (m) |
 actuator lags (7) and
 rates (7) | noise standard deviations (14) | offset of the privileged block in the observation
-(0: none) | offset of the observed actuator positions (0: none).
+(0: none) | offset of the observed actuator positions (0: none) | offset of the disturbance
+estimate (0: none) | the observer's filter coefficient | the observer's parameter vector (the
+nominal airship).
 
 With the turbulence, the actuators, the delay, the noise and the integrator off (``v0`` on its
 defaults), the step is the bare model's, to the last bit.
@@ -42,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from ..dynamics import core
+from ..dynamics.layout import SIZE as P_SIZE
 from ..simulation.wind import (
     GUST_SIZE,
     TURB_COEF_SIZE,
@@ -62,9 +66,11 @@ from .rewards import N_TERMS, reward_terms_into
 N_INTEGRATOR = 3
 #: Entries of the observed actuator positions (``observe_actuators=True``).
 N_ACTUATOR_OBS = 7
-#: Largest observation before the privileged block: the ``v0`` entries, the integrator and the
-#: actuator positions.
-MAX_OBS_DIM = OBS_DIM + N_INTEGRATOR + N_ACTUATOR_OBS
+#: Entries of the disturbance observer's estimate (``observe_disturbance=True``).
+N_DISTURBANCE = 6
+#: Largest observation before the privileged block: the ``v0`` entries, the integrator, the
+#: actuator positions and the disturbance estimate.
+MAX_OBS_DIM = OBS_DIM + N_INTEGRATOR + N_ACTUATOR_OBS + N_DISTURBANCE
 #: Entries of the privileged block (``privileged=True``): the noise-free ``v0`` observation.
 N_PRIVILEGED = OBS_DIM
 
@@ -87,7 +93,9 @@ E_INT = E_DELAY + 7
 E_GAIN = E_INT + N_INTEGRATOR
 E_WSTEP = E_GAIN + 2
 E_TC = E_WSTEP + 3
-E_SIZE = E_TC + TURB_COEF_SIZE
+E_DOB = E_TC + TURB_COEF_SIZE
+E_DN = E_DOB + N_DISTURBANCE
+E_SIZE = E_DN + N_DISTURBANCE
 # C vector
 C_LOW = 0
 C_HIGH = 7
@@ -112,11 +120,17 @@ C_RATE = C_TAU + 7
 C_NOISE_SD = C_RATE + 7
 C_PRIV = C_NOISE_SD + N_NOISE
 C_ACT_OBS = C_PRIV + 1
-C_SIZE = C_ACT_OBS + 1
+C_DOB_OBS = C_ACT_OBS + 1
+C_DOB_ALPHA = C_DOB_OBS + 1
+C_PNOM = C_DOB_ALPHA + 1
+C_SIZE = C_PNOM + P_SIZE
 #: Shape of the scratch array of :func:`step_core`: rows 0-4 RK4, 5 next state, 6 clipped
 #: action, 7 physical command, 8 applied (actuator-mean) action, 9 turbulence normals and a
-#: wind vector, 10-11 sensor normals, 12 scratch of the action map.
-WORK_SHAPE = (13, 12)
+#: wind vector, 10-11 sensor normals, 12 scratch of the action map, 13 the command the
+#: disturbance observer assumes, 14 its predicted state.
+WORK_SHAPE = (15, 12)
+_W_DOB_U = 13
+_W_DOB_X = 14
 _W_TURB_NOISE = 9
 _W_NOISE = 10
 
@@ -172,6 +186,10 @@ def measure_into(E, C, R, work, obs):
         off = int(C[C_ACT_OBS])
         for k in range(N_ACTUATOR_OBS):
             obs[off + k] = _clip(E[E_ACT + k] / scales[off + k], 1.0)
+    if C[C_DOB_OBS] != 0.0:  # the disturbance observer's estimate, body axes
+        off = int(C[C_DOB_OBS])
+        for k in range(N_DISTURBANCE):
+            obs[off + k] = _clip(E[E_DOB + k] / scales[off + k], 10.0)
     noisy = C[C_NOISE_ON] != 0.0
     if not (noisy or C[C_INT_ON] != 0.0):
         return
@@ -281,6 +299,10 @@ def step_core(a, E, C, P, R, work, obs):
     else:
         for i in range(7):
             E[E_ACT + i] = ac[i]
+    dob = C[C_DOB_OBS] != 0.0
+    if dob:  # the observer assumes the nominal thrust gains: the command before them
+        for i in range(7):
+            work[_W_DOB_U, i] = u[i]
     g_eng, g_tail = E[E_GAIN], E[E_GAIN + 1]
     if g_eng != 1.0:
         u[0] *= g_eng
@@ -293,6 +315,12 @@ def step_core(a, E, C, P, R, work, obs):
         xn[i] = x[i]
     ok = core.rk4(xn, u, wind, P, int(C[C_FORM]), int(C[C_AERO]), C[C_DT], int(C[C_NSUB]),
                   work[:5])
+    if dob and ok:  # the observer's prediction: the nominal airship from the same state
+        xp = work[_W_DOB_X]
+        for i in range(12):
+            xp[i] = x[i]
+        core.rk4(xp, work[_W_DOB_U, :7], wind, C[C_PNOM:C_PNOM + P_SIZE], int(C[C_FORM]),
+                 int(C[C_AERO]), C[C_DT], int(C[C_NSUB]), work[:5])
     if ok:
         for i in range(12):
             x[i] = xn[i]
@@ -318,9 +346,49 @@ def step_core(a, E, C, P, R, work, obs):
     for i in range(7):
         prev[i] = ac[i]
     draw_sensor_noise(C, R, work)
+    if dob and ok:
+        update_disturbance(E, C, work)
     integrate_error(E, C, work)
     measure_into(E, C, R, work, obs)
     return code
+
+
+@njit(cache=True, nogil=True)
+def _velocity_noise(C, work, i):
+    """The disturbance observer's measurement noise on body velocity ``i`` (0-5: u, v, w, p,
+    q, r) in this step: the INS velocity's and the gyros' normals of the observation."""
+    if C[C_NOISE_ON] == 0.0:
+        return 0.0
+    k = 3 + i if i < 3 else 5 + i  # observation entries 3-5 (velocity) and 8-10 (rates)
+    return C[C_NOISE_SD + k] * work[_W_NOISE + k // 12, k % 12]
+
+
+@njit(cache=True, nogil=True)
+def store_velocity_noise(E, C, work):
+    """Keep this step's velocity and rate noise for the observer's next residual."""
+    for i in range(N_DISTURBANCE):
+        E[E_DN + i] = _velocity_noise(C, work, i)
+
+
+@njit(cache=True, nogil=True)
+def update_disturbance(E, C, work):
+    """Advance the disturbance observer by one step.
+
+    The residual of the step is the measured change of the six body velocities (u, v, w, p,
+    q, r) less the change the nominal airship (``C_PNOM``) predicts from the same state under
+    the same command and air data (``work[_W_DOB_X]``, with the nominal thrust gains), per
+    second: ``r = (nu_meas[k+1] - nu_meas[k] - (nu_pred[k+1] - nu[k])) / dt``, an
+    acceleration. On the nominal airship and without noise it is zero to rounding. The
+    estimate is ``r`` low-passed: ``d += alpha (r - d)``, ``alpha = 1 - exp(-dt / tau)``.
+    """
+    dt = C[C_DT]
+    alpha = C[C_DOB_ALPHA]
+    xp = work[_W_DOB_X]
+    for i in range(N_DISTURBANCE):
+        n_new = _velocity_noise(C, work, i)
+        r = (E[E_X + 6 + i] + n_new - xp[6 + i] - E[E_DN + i]) / dt
+        E[E_DOB + i] += alpha * (r - E[E_DOB + i])
+        E[E_DN + i] = n_new
 
 
 @njit(cache=True, nogil=True)
@@ -375,6 +443,8 @@ def observe_row(E, C, R, work, obs):
     dD = E[2] - E[E_STATION + 2]
     E[E_DIST] = math.sqrt(dN * dN + dE * dE + dD * dD)
     draw_sensor_noise(C, R, work)
+    if C[C_DOB_OBS] != 0.0:
+        store_velocity_noise(E, C, work)
     measure_into(E, C, R, work, obs)
 
 

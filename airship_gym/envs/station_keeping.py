@@ -64,6 +64,13 @@ INTEGRATOR_SCALE = 10.0
 INTEGRATOR_NAMES = ("int_forward", "int_right", "int_down")
 #: Names of the observed actuator positions (``observe_actuators=True``).
 ACTUATOR_OBS_NAMES = tuple(f"act_{n}" for n in ACTION_NAMES)
+#: Names of the disturbance observer's entries (``observe_disturbance=True``): the estimated
+#: acceleration the nominal model misses, body axes (surge, sway, heave; roll, pitch, yaw).
+DISTURBANCE_NAMES = ("dist_u", "dist_v", "dist_w", "dist_p", "dist_q", "dist_r")
+#: Divisors of the disturbance entries: m/s^2 for the three forces, rad/s^2 for the moments.
+DISTURBANCE_SCALES = (0.2, 0.2, 0.2, 0.04, 0.04, 0.04)
+#: Time constant of the disturbance observer's low-pass filter, s.
+DISTURBANCE_TAU = 2.0
 #: Prefix of the names of the privileged block's entries (``privileged=True``).
 PRIVILEGED_PREFIX = "true_"
 
@@ -80,11 +87,14 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
                     integrator: bool = False,
                     integrator_zone: float | None = INTEGRATOR_ZONE,
                     privileged: bool = False,
-                    observe_actuators: bool = False) -> np.ndarray:
+                    observe_actuators: bool = False,
+                    observe_disturbance: bool = False) -> np.ndarray:
     """The constant vector ``C`` of the compiled step (layout in :mod:`.kernels`);
     ``integrator_zone`` None integrates everywhere; ``observe_actuators`` appends the actuator
-    positions after the ``v0`` entries and the integrator; ``privileged`` appends the
-    noise-free observation after the others (``scales`` then lists the entries before it)."""
+    positions after the ``v0`` entries and the integrator, ``observe_disturbance`` the
+    disturbance observer's estimate after those (its model ``model``); ``privileged`` appends
+    the noise-free observation after the others (``scales`` then lists the entries before
+    it)."""
     C = np.zeros(K.C_SIZE)
     C[K.C_LOW:K.C_LOW + 7] = model.action_low
     C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
@@ -115,20 +125,30 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
     if observe_actuators:
         C[K.C_ACT_OBS] = float(n_actor)
         n_actor += K.N_ACTUATOR_OBS
+    if observe_disturbance:
+        C[K.C_DOB_OBS] = float(n_actor)
+        n_actor += K.N_DISTURBANCE
+    C[K.C_DOB_ALPHA] = -math.expm1(-dt / DISTURBANCE_TAU)
+    C[K.C_PNOM:K.C_PNOM + K.P_SIZE] = model.P
     C[K.C_PRIV] = float(n_actor) if privileged else 0.0
     C.setflags(write=False)
     return C
 
 
-def observation_layout(integrator: bool = False, observe_actuators: bool = False):
+def observation_layout(integrator: bool = False, observe_actuators: bool = False,
+                       observe_disturbance: bool = False):
     """Names, scales and bounds of the entries a policy acts on: the ``v0`` entries, then the
-    integrator's (``integrator``), then the actuator positions (``observe_actuators``)."""
+    integrator's (``integrator``), then the actuator positions (``observe_actuators``), then
+    the disturbance estimate (``observe_disturbance``)."""
     names = (OBS_NAMES + (INTEGRATOR_NAMES if integrator else ())
-             + (ACTUATOR_OBS_NAMES if observe_actuators else ()))
+             + (ACTUATOR_OBS_NAMES if observe_actuators else ())
+             + (DISTURBANCE_NAMES if observe_disturbance else ()))
     scales = np.concatenate([DEFAULT_SCALES, [INTEGRATOR_SCALE] * (K.N_INTEGRATOR * integrator),
-                             [1.0] * (K.N_ACTUATOR_OBS * observe_actuators)])
+                             [1.0] * (K.N_ACTUATOR_OBS * observe_actuators),
+                             list(DISTURBANCE_SCALES) if observe_disturbance else []])
     high = np.concatenate([OBS_HIGH, [10.0] * (K.N_INTEGRATOR * integrator),
-                           [1.0] * (K.N_ACTUATOR_OBS * observe_actuators)])
+                           [1.0] * (K.N_ACTUATOR_OBS * observe_actuators),
+                           [10.0] * (K.N_DISTURBANCE * observe_disturbance)])
     return names, scales, high
 
 
@@ -200,6 +220,7 @@ class StationKeepingEnv(gym.Env):
     | 14-20 | previous normalized action (as applied, clipped)    | 1         | 1     | -     |
     | 21-23 | integrated position error: forward, right, down     | 10        | 10    | m s   |
     | n-n+6 | actuator positions (`observe_actuators=True`)       | 1         | 1     | -     |
+    | m-m+5 | disturbance estimate (`observe_disturbance=True`)   | 0.2, 0.04 | 10    | SI    |
 
     Entries 21-23 (``integrator=True`` only): the time integral of the NED position error,
     run only while the measured distance to the station is below ``integrator_zone`` (5 m;
@@ -216,6 +237,20 @@ class StationKeepingEnv(gym.Env):
     the engines' speed controllers and the servos' feedback report them (exact, no noise; with
     ideal actuators, the command applied in the step, after the delay when there is one).
     Zero, the zero action, at the episode start.
+
+    With ``observe_disturbance=True`` a disturbance observer's estimate follows (``m`` = ``n``,
+    or ``n + 7`` with the actuators observed; names ``dist_u .. dist_r``): the acceleration
+    of the six body velocities that the nominal airship (the env's ``params``) does not
+    explain, in m/s^2 (scale 0.2) and rad/s^2 (scale 0.04). Each step the observer predicts
+    the step with the same compiled RK4 from the same state, under the actuators' applied
+    command with the nominal thrust gains and the wind of the step (what the air data
+    measures); the measured change of the body velocities less the predicted one, per second,
+    is low-passed with a time constant of 2 s (``DISTURBANCE_TAU``). Zero at the episode start
+    and, on the nominal airship without sensor noise, zero to rounding throughout; a heavier
+    or lighter airship, a shifted centre of gravity, other drag, added masses or thrust gains
+    show in it as a steady acceleration. With ``sensor_noise`` its velocity and rate inputs
+    carry the INS velocity's and the gyros' noise (white, the observation's standard
+    deviations, in body axes).
 
     With ``privileged=True`` the noise-free observation follows: entries ``n .. n + 20``
     (``n`` = 21, plus 3 with the integrator and 7 with the actuator positions; names
@@ -320,6 +355,7 @@ class StationKeepingEnv(gym.Env):
     | `privileged`        | False         | append the noise-free observation (critics)    |
     | `calm_trim_only`    | False         | draw only airships with a calm-air trim        |
     | `observe_actuators` | False         | observe the actuator positions                 |
+    | `observe_disturbance` | False       | observe a disturbance observer's estimate      |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -364,7 +400,7 @@ class StationKeepingEnv(gym.Env):
                  integrator: bool = False, parameter_ranges=None,
                  integrator_zone: float | None = INTEGRATOR_ZONE,
                  privileged: bool = False, calm_trim_only: bool = False,
-                 observe_actuators: bool = False,
+                 observe_actuators: bool = False, observe_disturbance: bool = False,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -387,6 +423,7 @@ class StationKeepingEnv(gym.Env):
         self.integrator = check_bool(integrator, "integrator")
         self.privileged = check_bool(privileged, "privileged")
         self.observe_actuators = check_bool(observe_actuators, "observe_actuators")
+        self.observe_disturbance = check_bool(observe_disturbance, "observe_disturbance")
         self.integrator_zone = (None if integrator_zone is None else
                                 check_real(integrator_zone, "integrator_zone", low=0.0,
                                            low_open=True))
@@ -446,7 +483,8 @@ class StationKeepingEnv(gym.Env):
 
         self.station = np.zeros(3)
         self.station.setflags(write=False)
-        names, scales, high = observation_layout(self.integrator, self.observe_actuators)
+        names, scales, high = observation_layout(self.integrator, self.observe_actuators,
+                                                 self.observe_disturbance)
         n_obs = len(names)
         #: Entries a policy acts on (the privileged block, when on, follows them).
         self.actor_obs_dim = n_obs
@@ -469,7 +507,7 @@ class StationKeepingEnv(gym.Env):
                                   self.obs_scales[:self.actor_obs_dim],
                                   self.actuators, self.sensor_noise, self.command_delay,
                                   self.integrator, self.integrator_zone, self.privileged,
-                                  self.observe_actuators)
+                                  self.observe_actuators, self.observe_disturbance)
         self._E = np.zeros(K.E_SIZE)
         self._R = np.zeros(1, dtype=np.uint64)
         self._work = np.zeros(K.WORK_SHAPE)
