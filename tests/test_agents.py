@@ -386,6 +386,29 @@ def test_a_constant_policy_holds_its_action_clipped_to_the_bounds():
     np.testing.assert_array_equal(pol.act(np.zeros((3, 21))), np.tile(want, (3, 1)))
 
 
+@pytest.mark.parametrize("k", [1, 2, 3, 4])
+def test_a_stacked_model_s_space_is_its_env_space_repeated_entry_by_entry(k):
+    """``VecFrameStack`` repeats each bound ``k`` times entry by entry; a model with that space
+    loads for every ``k`` from 1 (its frame's size returned), and one with the bounds tiled
+    frame after frame (another env's layout) does not."""
+    from types import SimpleNamespace
+
+    from gymnasium import spaces
+
+    from agents.policies import _check_model, _expected_spaces
+
+    obs, act = _expected_spaces(24)
+    policy = SimpleNamespace(get_distribution=lambda *a: None)
+    stacked = spaces.Box(np.repeat(obs.low, k), np.repeat(obs.high, k), dtype=obs.dtype)
+    model = SimpleNamespace(observation_space=stacked, action_space=act, policy=policy)
+    assert _check_model(model, Path("m.zip"), frame_stack=k) == 24
+    if k > 1:
+        tiled = spaces.Box(np.tile(obs.low, k), np.tile(obs.high, k), dtype=obs.dtype)
+        bad = SimpleNamespace(observation_space=tiled, action_space=act, policy=policy)
+        with pytest.raises(ValueError, match="bounds or dtype"):
+            _check_model(bad, Path("m.zip"), frame_stack=k)
+
+
 def test_every_policy_observation_size_maps_to_its_env_layout():
     """21: ``v0``; 24: the integrator; 28: the actuator positions; 31: both; each with the
     six disturbance entries: 27, 30, 34, 37."""
