@@ -26,13 +26,15 @@ from airship_gym.envs.vector import StationKeepingVectorEnv
 from tests.helpers import assert_row_flies_as_the_single_env
 
 DOB = slice(24, 30)  # after the v0 entries and the integrator
-SCALES = np.array(DISTURBANCE_SCALES)
+#: The documented divisors (m/s^2, rad/s^2) and time constant (s), written out.
+SCALES = np.array([0.2, 0.2, 0.2, 0.04, 0.04, 0.04])
+TAU = 2.0
 #: Engines stopped, everything else centred: no thrust, no fin force at rest.
 NO_THRUST = np.array([-1, -1, 0, 0, 0, 0, 0], dtype=np.float32)
 
 
 def _alpha(dt=0.1):
-    return 1.0 - math.exp(-dt / DISTURBANCE_TAU)
+    return 1.0 - math.exp(-dt / TAU)
 
 
 def test_on_the_nominal_airship_the_estimate_is_zero_in_turbulence_and_gusts():
@@ -113,6 +115,7 @@ def test_the_layout_and_the_options_it_joins():
     assert names[31:37] == DISTURBANCE_NAMES and env.actor_obs_dim == 37
     assert names[37].startswith("true_") and env.obs_dim == 58
     np.testing.assert_array_equal(env.obs_scales[31:37], SCALES)
+    assert DISTURBANCE_SCALES == tuple(SCALES) and DISTURBANCE_TAU == TAU
     np.testing.assert_array_equal(env.observation_space.high[31:37], 10.0)
     assert StationKeepingEnv(observe_disturbance=True).obs_dim == 27
     with pytest.raises(TypeError, match="observe_disturbance"):
