@@ -5,7 +5,8 @@ whatever memory lies there, silently. This test compiles every kernel afresh wit
 ``NUMBA_BOUNDSCHECK=1`` (a new cache folder, so no cached machine code is reused) in a child
 process and flies each entry point that calls them: the model's right-hand side alone and in a
 batch, the simulator, the turbulence filter, the trim and the linearization, the env (v0 and
-the robust v1, with every part on) and the vector env. Any out-of-bounds index raises
+the robust v1, with every part on, the observed actuators, the disturbance observer and the
+privileged block included) and the vector env. Any out-of-bounds index raises
 ``IndexError`` there.
 """
 
@@ -42,7 +43,9 @@ SCRIPT = textwrap.dedent("""
                            ("airship_gym/StationKeeping-v1", {"command_delay": True}),
                            ("airship_gym/StationKeeping-v0",
                             {"turbulence": 1.0, "gusts": True, "randomize": True,
-                             "actuators": True, "sensor_noise": True, "integrator": True})):
+                             "actuators": True, "sensor_noise": True, "integrator": True,
+                             "observe_actuators": True, "observe_disturbance": True,
+                             "privileged": True})):
         env = gym.make(env_id, **kwargs)
         env.reset(seed=0)
         for _ in range(20):
