@@ -94,7 +94,9 @@ def test_with_sensor_noise_the_estimate_has_the_variance_of_its_filter():
     moments."""
     env = StationKeepingEnv(integrator=True, observe_disturbance=True, sensor_noise=True,
                             max_distance=1000.0)
-    env.reset(seed=11, options={"wind_ned": [0.0, 0.0, 0.0], "initial_state": np.zeros(12)})
+    obs, _ = env.reset(seed=11, options={"wind_ned": [0.0, 0.0, 0.0],
+                                         "initial_state": np.zeros(12)})
+    np.testing.assert_array_equal(obs[DOB], 0.0)  # the reset's noise is remembered, not shown
     dt, alpha = env.dt, _alpha()
     d = []
     for _ in range(8000):
