@@ -786,3 +786,31 @@ def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(de
     with pytest.raises(Asked):
         script.main(["--policy", "linear", "--no-lqr", "--out", str(tmp_path / "out")])
     assert asked["settle_seconds"] == 300.0
+
+
+def test_the_linearization_is_checked_with_1_deg_of_pitch_and_0_1_m_s_of_sway():
+    """The reported check of the Jacobian: the loop's nonlinear response to 1 deg of pitch
+    with 0.1 m/s of sway (and to a tenth of that) against ``M^k dz``, RMS over the plant
+    states relative to the linear prediction, recomputed here from the report's equilibrium
+    and Jacobian (a loop held at its trim by a constant command)."""
+    from agents.closed_loop import analyse_loop
+
+    model = AirshipModel()
+    tr = trim_station_keeping(model, WIND)
+    pol = ConstantPolicy(physical_to_action(tr.action, model.action_low, model.action_high))
+    loop = ClosedLoop(pol, model, WIND)
+    rep = analyse_loop(loop, loop.initial_state(tr.state, tr.action), settle_seconds=10.0,
+                       verify_seconds=20.0)
+    z, M = rep["z"], rep["M"]
+    errs = []
+    for pitch, sway in ((math.radians(1.0), 0.1), (math.radians(0.1), 0.01)):
+        dz = np.zeros(loop.n)
+        dz[4], dz[7] = pitch, sway
+        nonlin = loop.simulate(z + dz, 200) - z
+        lin = [dz]
+        for _ in range(200):
+            lin.append(M @ lin[-1])
+        lin = np.array(lin)[:, :12]
+        errs.append(np.sqrt(np.mean((nonlin[:, :12] - lin) ** 2)) / np.sqrt(np.mean(lin ** 2)))
+    assert rep["linearization_rms_error"] == pytest.approx(errs[0], rel=1e-9)
+    assert rep["linearization_rms_error_tenth"] == pytest.approx(errs[1], rel=1e-9)

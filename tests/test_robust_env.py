@@ -159,10 +159,14 @@ def test_everything_off_is_the_bare_v0_step_to_the_bit():
 # ----------------------------------------------------------------------------- sensors
 def test_sensor_noise_has_the_documented_standard_deviations():
     """Reset observations of one fixed state: the noise of each entry, in SI units, has the
-    standard deviation of the data file (4000 draws: sampling error of a std 1.1 %)."""
+    standard deviation of the data file (4000 draws: sampling error of a std 1.1 %), and no
+    bias: the airship sits off the station on all three axes at a heading of 40 deg, so a
+    noisy entry that measured another axis would be off by metres."""
     env = StationKeepingEnv(sensor_noise=True)
     x0 = np.zeros(12)
+    x0[:3] = 3.0, -4.0, 2.0
     x0[3], x0[4] = 0.05, -0.03  # small attitude: the noise enters sin(phi) ~ phi
+    x0[5] = math.radians(40.0)  # the horizontal noise is isotropic: turned, the same spread
     opts = {"initial_state": x0, "wind_ned": [2.0, 1.0, 0.0]}
     clean, _ = StationKeepingEnv().reset(seed=0, options=opts)
     obs = np.array([env.reset(seed=s, options=opts)[0] for s in range(4000)], dtype=float)
