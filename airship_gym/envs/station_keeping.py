@@ -250,7 +250,7 @@ class StationKeepingEnv(gym.Env):
     or lighter airship, a shifted centre of gravity, other drag, added masses or thrust gains
     show in it as a steady acceleration. With ``sensor_noise`` its velocity and rate inputs
     carry the INS velocity's and the gyros' noise (white, the observation's standard
-    deviations, in body axes).
+    deviations, in body axes); the prediction is evaluated at the true state.
 
     With ``privileged=True`` the noise-free observation follows: entries ``n .. n + 20``
     (``n`` = 21, plus 3 with the integrator and 7 with the actuator positions; names
