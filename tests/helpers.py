@@ -54,3 +54,34 @@ def assert_row_flies_as_the_single_env(single, vec, seed, n_steps):
         np.testing.assert_array_equal(info1["wind_ned"], info["wind_ned"][1])
         if t1:
             break
+
+
+def warm_start_onto_new_entries(run, env_kwargs, n_obs, new_range, seed=0):
+    """Warm start the shipped robust policy (24 entries) onto the env with ``env_kwargs``
+    (``n_obs`` entries; a learning rate of 1e-12, so the update leaves the copy as it was).
+    Asserts that the new run acts as its source whatever the new entries hold (drawn uniform
+    in ``new_range``), and that it accepts an env with the entries and refuses one without.
+    Returns the loaded policy and its source."""
+    import pytest
+
+    from agents.policies import load_policy, observation_kwargs
+    from agents.train_lib import train
+    from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
+
+    train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
+          progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
+          overrides={"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
+                     "init_from": "robust", "freeze_normalization": True,
+                     "learning_rate": 1e-12, "smoothness_coef": 0.0,
+                     "env_kwargs": dict(env_kwargs)})
+    pol, src = load_policy(str(run)), load_policy("robust")
+    assert pol.obs_dim == n_obs
+    rng = np.random.default_rng(seed)
+    obs = rng.normal(0.0, 1.0, (32, n_obs))
+    obs[:, :24] = obs[:, :24] * np.sqrt(src.obs_var) + src.obs_mean
+    obs[:, 24:] = rng.uniform(*new_range, (32, n_obs - 24))
+    np.testing.assert_allclose(pol.act(obs), src.act(obs[:, :24]), rtol=0, atol=1e-6)
+    pol.check_env(StationKeepingEnv(**observation_kwargs(pol)))
+    with pytest.raises(ValueError, match="observations"):
+        pol.check_env(StationKeepingEnv(integrator=True))
+    return pol, src

@@ -11,10 +11,9 @@ import numpy as np
 import pytest
 
 from agents.env_loop import EnvLoop
-from agents.policies import ConstantPolicy, load_policy, observation_kwargs
+from agents.policies import ConstantPolicy, observation_kwargs
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
-from airship_gym.envs import ROBUST_ENV_ID
 from airship_gym.envs.actions import physical_to_action
 from airship_gym.envs.station_keeping import (
     DISTURBANCE_NAMES,
@@ -23,7 +22,7 @@ from airship_gym.envs.station_keeping import (
     StationKeepingEnv,
 )
 from airship_gym.envs.vector import StationKeepingVectorEnv
-from tests.helpers import assert_row_flies_as_the_single_env
+from tests.helpers import assert_row_flies_as_the_single_env, warm_start_onto_new_entries
 
 DOB = slice(24, 30)  # after the v0 entries and the integrator
 #: The documented divisors (m/s^2, rad/s^2) and time constant (s), written out.
@@ -163,24 +162,6 @@ def test_a_warm_started_policy_acts_as_its_source_then_loads_with_its_layout(tmp
     """From the 24-entry robust policy to 30 entries: the six new columns are zero, so the
     network acts as the source whatever the observer shows; the trained run loads, asks for
     ``observe_disturbance`` and flies an env that has it."""
-    from agents.train_lib import train
-
-    run = tmp_path / "dob"
-    train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
-          progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
-          overrides={"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
-                     "init_from": "robust", "freeze_normalization": True,
-                     "learning_rate": 1e-12, "smoothness_coef": 0.0,
-                     "env_kwargs": {"observe_disturbance": True}})
-    pol, src = load_policy(str(run)), load_policy("robust")
-    assert pol.obs_dim == 30
+    pol, _ = warm_start_onto_new_entries(tmp_path / "dob", {"observe_disturbance": True}, 30,
+                                         (-5.0, 5.0), seed=3)
     assert observation_kwargs(pol) == {"observe_disturbance": True, "integrator": True}
-    rng = np.random.default_rng(3)
-    obs = rng.normal(0.0, 1.0, (32, 30))
-    obs[:, :24] = obs[:, :24] * np.sqrt(src.obs_var) + src.obs_mean
-    obs[:, 24:] = rng.uniform(-5.0, 5.0, (32, 6))
-    np.testing.assert_allclose(pol.act(obs), src.act(obs[:, :24]), rtol=0, atol=1e-6)
-    env = StationKeepingEnv(**observation_kwargs(pol))
-    pol.check_env(env)
-    with pytest.raises(ValueError, match="observations"):
-        pol.check_env(StationKeepingEnv(integrator=True))

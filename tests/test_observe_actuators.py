@@ -11,10 +11,9 @@ import pytest
 
 from agents.closed_loop import ClosedLoop
 from agents.env_loop import EnvLoop, env_loop_class
-from agents.policies import ConstantPolicy, load_policy, observation_kwargs
+from agents.policies import ConstantPolicy, observation_kwargs
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
-from airship_gym.envs import ROBUST_ENV_ID
 from airship_gym.envs.actions import physical_to_action
 from airship_gym.envs.station_keeping import (
     ACTUATOR_OBS_NAMES,
@@ -22,7 +21,7 @@ from airship_gym.envs.station_keeping import (
     observation_layout,
 )
 from airship_gym.envs.vector import StationKeepingVectorEnv
-from tests.helpers import assert_row_flies_as_the_single_env
+from tests.helpers import assert_row_flies_as_the_single_env, warm_start_onto_new_entries
 
 ACT = slice(24, 31)  # after the v0 entries and the integrator
 
@@ -152,26 +151,9 @@ def test_a_warm_started_policy_acts_as_its_source_then_loads_with_its_layout(tmp
     network acts as the source whatever the actuators show; the trained run loads, asks for
     ``observe_actuators`` and flies an env that has it (a learning rate of 1e-12: the
     update leaves the copy as it was)."""
-    from agents.train_lib import train
-
-    run = tmp_path / "oa"
-    train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
-          progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
-          overrides={"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
-                     "init_from": "robust", "freeze_normalization": True,
-                     "learning_rate": 1e-12, "smoothness_coef": 0.0,
-                     "env_kwargs": {"observe_actuators": True}})
-    pol, src = load_policy(str(run)), load_policy("robust")
-    assert pol.obs_dim == 31
+    pol, _ = warm_start_onto_new_entries(tmp_path / "oa", {"observe_actuators": True}, 31,
+                                         (-1.0, 1.0), seed=2)
     assert observation_kwargs(pol) == {"observe_actuators": True, "integrator": True}
-    rng = np.random.default_rng(2)
-    obs = rng.normal(0.0, 1.0, (32, 31))
-    obs[:, :24] = obs[:, :24] * np.sqrt(src.obs_var) + src.obs_mean
-    obs[:, 24:] = rng.uniform(-1.0, 1.0, (32, 7))
-    np.testing.assert_allclose(pol.act(obs), src.act(obs[:, :24]), rtol=0, atol=1e-6)
     env = StationKeepingEnv(**observation_kwargs(pol))
-    pol.check_env(env)
     o, _ = env.reset(seed=0)
     assert np.all(np.isfinite(pol.act(o)))
-    with pytest.raises(ValueError, match="observations"):
-        pol.check_env(StationKeepingEnv(integrator=True))
