@@ -118,6 +118,9 @@ _LAYOUTS = {21: (False, False, False), 24: (True, False, False), 28: (False, Tru
             34: (False, True, True), 37: (True, True, True)}
 #: Entries of the privileged block an asymmetric critic also sees (``privileged=True``).
 PRIVILEGED_DIM = 21
+#: Entries of the drawn airship an asymmetric critic may see after it
+#: (``privileged_airship=True``).
+AIRSHIP_DIM = 15
 
 
 def _training_env_kwargs(folder: Path, cfg_file: str = "config.yml") -> dict:
@@ -142,14 +145,16 @@ def _training_env_kwargs(folder: Path, cfg_file: str = "config.yml") -> dict:
     return dict(kwargs or {})
 
 
-def _expected_spaces(obs_dim: int, privileged: bool = False):
+def _expected_spaces(obs_dim: int, privileged: bool = False, airship: bool = False):
     """The observation and action spaces of the station-keeping env with ``obs_dim``
-    observations for the actor (and the privileged block after them, if ``privileged``)."""
+    observations for the actor (and the privileged block after them, if ``privileged``, and
+    the drawn airship after that, if ``airship``)."""
     from airship_gym.envs import StationKeepingEnv
 
     integrator, actuators, disturbance = _LAYOUTS[obs_dim]
     env = StationKeepingEnv(integrator=integrator, observe_actuators=actuators,
-                            observe_disturbance=disturbance, privileged=privileged)
+                            observe_disturbance=disturbance, privileged=privileged,
+                            privileged_airship=airship)
     return env.observation_space, env.action_space
 
 
@@ -176,21 +181,25 @@ def _check_model(model, path: Path, frame_stack: int = 1) -> int:
     obs_space, act_space = model.observation_space, model.action_space
     actor = getattr(getattr(model, "policy", None), "actor_dim", None)
     privileged = actor is not None
-    sizes = tuple(n + PRIVILEGED_DIM for n in POLICY_OBS_DIMS) if privileged else \
-        tuple(n * frame_stack for n in POLICY_OBS_DIMS)
+    extra = None  # the critic's entries after the actor's: the privileged block [+ airship]
+    if privileged and isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1:
+        extra = int(obs_space.shape[0]) - int(actor)
+    airship = extra == PRIVILEGED_DIM + AIRSHIP_DIM
+    sizes = tuple(n + PRIVILEGED_DIM + AIRSHIP_DIM * airship for n in POLICY_OBS_DIMS) \
+        if privileged else tuple(n * frame_stack for n in POLICY_OBS_DIMS)
     if not (isinstance(obs_space, spaces.Box) and len(obs_space.shape) == 1
             and obs_space.shape[0] in sizes
-            and (not privileged or actor == obs_space.shape[0] - PRIVILEGED_DIM)):
+            and (not privileged or extra in (PRIVILEGED_DIM, PRIVILEGED_DIM + AIRSHIP_DIM))):
         raise ValueError(f"{path}: the model's observation space is {obs_space}"
                          + (f" (its actor sees {actor})" if privileged else "")
                          + (f" ({frame_stack} stacked frames)" if frame_stack > 1 else "")
                          + "; a station-keeping policy observes Box of shape (21,) (v0) or "
                          "(24,) (v1, the integrator), 7 more with the actuator positions, 6 "
-                         "more with the disturbance estimate, an asymmetric critic 21 more, "
-                         "stacked frames that many times more: "
-                         "this model was trained on another env")
+                         "more with the disturbance estimate, an asymmetric critic 21 more "
+                         "(and 15 more with the drawn airship), stacked frames that many "
+                         "times more: this model was trained on another env")
     n = int(obs_space.shape[0]) // frame_stack
-    want_obs, want_act = _expected_spaces(n - PRIVILEGED_DIM if privileged else n, privileged)
+    want_obs, want_act = _expected_spaces(int(actor) if privileged else n, privileged, airship)
     if frame_stack > 1:  # VecFrameStack's space: each bound repeated, entry by entry
         want_obs = spaces.Box(np.repeat(want_obs.low, frame_stack),
                               np.repeat(want_obs.high, frame_stack), dtype=want_obs.dtype)

@@ -323,6 +323,10 @@ def _validate(hp: dict[str, Any]) -> None:
         raise ValueError("env_kwargs.privileged true appends the noise-free observation, which "
                          "a policy must not see: it is for the critic of policy "
                          "AsymmetricMlpPolicy")
+    elif hp.get("env_kwargs", {}).get("privileged_airship", False):
+        raise ValueError("env_kwargs.privileged_airship true appends the drawn airship, which "
+                         "a policy must not see: it is for the critic of policy "
+                         "AsymmetricMlpPolicy")
     act = hp.get("policy_kwargs", {}).get("activation_fn", "tanh")
     if act not in ACTIVATIONS:
         raise ValueError(f"policy_kwargs.activation_fn must be one of {ACTIVATIONS}, got {act!r}")
@@ -363,7 +367,8 @@ def policy_class(name: str):
     """The ``policy`` hyperparameter: ``"MlpPolicy"`` (SB3's), ``"MirrorMlpPolicy"``
     (:class:`agents.symmetric.MirrorMlpPolicy`, mirror-symmetric) or
     ``"AsymmetricMlpPolicy"`` (:class:`agents.asymmetric.AsymmetricMlpPolicy`: the critic also
-    sees the noise-free observation, which the env then appends, ``privileged=True``)."""
+    sees the noise-free observation, which the env then appends, ``privileged=True``, and with
+    ``privileged_airship=True`` the drawn airship after it)."""
     if name == "MirrorMlpPolicy":
         from .symmetric import MirrorMlpPolicy
 
@@ -386,8 +391,11 @@ def make_model(hp: dict[str, Any], venv, seed: int, **kwargs):
     pk = _policy_kwargs(hp)
     if hp.get("policy") == "AsymmetricMlpPolicy":
         from airship_gym.envs.kernels import N_PRIVILEGED
+        from airship_gym.envs.station_keeping import N_AIRSHIP_OBS
 
-        pk["actor_dim"] = int(venv.observation_space.shape[0]) - N_PRIVILEGED
+        airship = bool(hp.get("env_kwargs", {}).get("privileged_airship", False))
+        pk["actor_dim"] = (int(venv.observation_space.shape[0]) - N_PRIVILEGED
+                           - N_AIRSHIP_OBS * airship)
     return SmoothPPO(policy_class(hp.get("policy", "MlpPolicy")), venv, seed=seed,
                      device="cpu", policy_kwargs=pk, **_ppo_kwargs(hp), **kwargs)
 

@@ -11,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from ..dynamics import AirshipModel
+from ..dynamics import layout as L
 from ..dynamics.layout import ACTION_NAMES, N_ACTIONS
 from ..parameters.airship import AirshipParams
 from ..parameters.uncertainty import ParameterDistribution
@@ -42,9 +43,10 @@ from .sampling import (
     sample_episode,
 )
 
-__all__ = ["StationKeepingEnv", "ACTUATOR_OBS_NAMES", "INFO_KEYS", "INTEGRATOR_CLAMP",
-           "INTEGRATOR_ERROR_CLAMP", "INTEGRATOR_SCALE", "INTEGRATOR_NAMES", "INTEGRATOR_ZONE",
-           "PRIVILEGED_PREFIX", "observation_layout"]
+__all__ = ["StationKeepingEnv", "ACTUATOR_OBS_NAMES", "AIRSHIP_OBS", "AIRSHIP_OBS_NAMES",
+           "INFO_KEYS", "INTEGRATOR_CLAMP", "INTEGRATOR_ERROR_CLAMP", "INTEGRATOR_SCALE",
+           "INTEGRATOR_NAMES", "INTEGRATOR_ZONE", "N_AIRSHIP_OBS", "PRIVILEGED_PREFIX",
+           "airship_divisors", "airship_observation", "observation_layout"]
 
 #: Anti-windup: each NED component of the integrated position error is clamped to this, m s.
 INTEGRATOR_CLAMP = 30.0
@@ -73,6 +75,45 @@ DISTURBANCE_SCALES = (0.2, 0.2, 0.2, 0.04, 0.04, 0.04)
 DISTURBANCE_TAU = 2.0
 #: Prefix of the names of the privileged block's entries (``privileged=True``).
 PRIVILEGED_PREFIX = "true_"
+#: The drawn airship as an asymmetric critic sees it (``privileged_airship=True``): name,
+#: index in the model's parameter vector (:mod:`airship_gym.dynamics.layout`), and the scale
+#: of its entry ``(P - P_nominal) / scale``: a fraction of the nominal value for all but the
+#: CG offsets (m), each about the half-width of the value's range in ``as800.yaml``, so that
+#: the entries of the drawn airships stay within about +/-1.2.
+AIRSHIP_OBS = (("mass", L.I_M, "rel", 0.1), ("a_x", L.I_AX, "abs", 0.05),
+               ("a_z", L.I_AZ, "abs", 0.1), ("J_x", L.I_JA, "rel", 0.2),
+               ("J_y", L.I_JA + 4, "rel", 0.2), ("J_z", L.I_JA + 8, "rel", 0.2),
+               ("drag", L.I_QSCD0, "rel", 0.3), ("munk", L.I_ETAK, "abs", 0.2),
+               ("fin_efficiency", L.I_FIN_Q, "rel", 0.2), ("fin_slope", L.I_FIN_CLA, "rel", 0.2),
+               ("fin_cap", L.I_FIN_CNMAX, "rel", 0.2), ("fin_control", L.I_FIN_CD, "rel", 0.2),
+               ("thrust", L.I_TMAX, "rel", 0.1), ("tail_thrust", L.I_TAIL_MAX, "rel", 0.2),
+               ("cross_flow", L.I_STRIP + 1, "rel", 0.3))
+#: Entries of the airship block (``privileged_airship=True``).
+N_AIRSHIP_OBS = len(AIRSHIP_OBS)
+#: Names of the airship block's entries.
+AIRSHIP_OBS_NAMES = tuple(PRIVILEGED_PREFIX + name for name, *_ in AIRSHIP_OBS)
+_AIRSHIP_IDX = np.array([i for _, i, _, _ in AIRSHIP_OBS])
+
+
+def airship_divisors(P_nominal: np.ndarray) -> np.ndarray:
+    """The divisors of the airship block's entries for the nominal parameter vector
+    ``P_nominal``: ``scale * |P_nominal|`` for the relative entries, ``scale`` (m) for the
+    others."""
+    out = np.array([s * abs(float(P_nominal[i])) if kind == "rel" else s
+                    for _, i, kind, s in AIRSHIP_OBS])
+    if not (np.isfinite(out).all() and (out > 0).all()):
+        bad = [AIRSHIP_OBS[k][0] for k in np.flatnonzero(~(np.isfinite(out) & (out > 0)))]
+        raise ValueError(f"privileged_airship: the nominal airship has {bad} at zero; their "
+                         "entries are relative to the nominal value")
+    return out
+
+
+def airship_observation(P: np.ndarray, P_nominal: np.ndarray, divisors: np.ndarray,
+                        out: np.ndarray) -> None:
+    """The airship block of the parameter vector ``P`` into ``out``: ``(P - P_nominal) /
+    divisors`` at :data:`AIRSHIP_OBS`'s entries, clipped to +/-10; zero on the nominal
+    airship."""
+    out[:] = np.clip((P[_AIRSHIP_IDX] - P_nominal[_AIRSHIP_IDX]) / divisors, -10.0, 10.0)
 
 _REWARD_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
 #: Keys of the ``info`` of :meth:`StationKeepingEnv.step` (``reset`` gives the first four).
@@ -257,7 +298,11 @@ class StationKeepingEnv(gym.Env):
     ``true_<name>``) are entries 0-20 as they
     would be without sensor noise. They are for a critic in training (an asymmetric
     actor-critic, :mod:`agents.asymmetric`), not for a policy: a policy acts on the first
-    ``actor_obs_dim`` entries alone.
+    ``actor_obs_dim`` entries alone. With ``privileged_airship=True`` as well, the drawn
+    airship follows that block (15 entries, ``true_mass`` .. ``true_cross_flow``,
+    :data:`AIRSHIP_OBS`): each parameter's deviation from the env's ``params``, divided by
+    about the half-width of its range (zero on the nominal airship, constant over an
+    episode), so that the critic can tell the airships apart.
 
     ## Rewards
 
@@ -356,6 +401,7 @@ class StationKeepingEnv(gym.Env):
     | `calm_trim_only`    | False         | draw only airships with a calm-air trim        |
     | `observe_actuators` | False         | observe the actuator positions                 |
     | `observe_disturbance` | False       | observe a disturbance observer's estimate      |
+    | `privileged_airship` | False        | append the drawn airship (critics; needs `privileged`) |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -401,6 +447,7 @@ class StationKeepingEnv(gym.Env):
                  integrator_zone: float | None = INTEGRATOR_ZONE,
                  privileged: bool = False, calm_trim_only: bool = False,
                  observe_actuators: bool = False, observe_disturbance: bool = False,
+                 privileged_airship: bool = False,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
@@ -422,6 +469,10 @@ class StationKeepingEnv(gym.Env):
         self.command_delay = check_bool(command_delay, "command_delay")
         self.integrator = check_bool(integrator, "integrator")
         self.privileged = check_bool(privileged, "privileged")
+        self.privileged_airship = check_bool(privileged_airship, "privileged_airship")
+        if self.privileged_airship and not self.privileged:
+            raise ValueError("privileged_airship=True extends the privileged block (the "
+                             "critic's noise-free observation): set privileged=True too")
         self.observe_actuators = check_bool(observe_actuators, "observe_actuators")
         self.observe_disturbance = check_bool(observe_disturbance, "observe_disturbance")
         self.integrator_zone = (None if integrator_zone is None else
@@ -493,6 +544,16 @@ class StationKeepingEnv(gym.Env):
             scales = np.concatenate([scales, DEFAULT_SCALES])
             names = names + tuple(PRIVILEGED_PREFIX + n for n in OBS_NAMES)
             high = np.concatenate([high, OBS_HIGH])
+        if self.privileged_airship:
+            #: Where the airship block starts (``privileged_airship=True``), else None.
+            self.airship_obs_at = n_obs
+            self._airship_div = airship_divisors(self.model.P)
+            n_obs += N_AIRSHIP_OBS
+            scales = np.concatenate([scales, self._airship_div])
+            names = names + AIRSHIP_OBS_NAMES
+            high = np.concatenate([high, np.full(N_AIRSHIP_OBS, 10.0)])
+        else:
+            self.airship_obs_at = None
         self.obs_dim = n_obs
         self.obs_scales = scales
         self.obs_scales.setflags(write=False)
@@ -603,6 +664,9 @@ class StationKeepingEnv(gym.Env):
         self._episode_model = None
         self._P = episode_parameter_vector(self.model, ep)
         K.start_row(self._E, self._C, self._R, ep, self.station, self._obs, self._work)
+        if self.airship_obs_at is not None:  # constant over the episode; no step writes it
+            airship_observation(self._P, self.model.P, self._airship_div,
+                                self._obs[self.airship_obs_at:])
         self._time = 0.0
         if self.render_mode is not None:
             self._trail = deque([tuple(ep.initial_state[:3])], maxlen=200)

@@ -50,7 +50,7 @@ from ..util.validation import (
 from . import kernels as K
 from .rewards import REWARD_TERMS
 from .sampling import OPTION_KEYS, check_options, episode_parameter_vector, sample_episode
-from .station_keeping import StationKeepingEnv
+from .station_keeping import StationKeepingEnv, airship_observation
 
 __all__ = ["PER_ENV_ATTRS", "StationKeepingVectorEnv"]
 
@@ -293,6 +293,9 @@ class StationKeepingVectorEnv(VectorEnv):
             self._P[i] = P
             self._row_P[i] = P
         K.start_row(self._E[i], self._C, self._R[i], ep, t.station, self._obs[i], self._work)
+        if t.airship_obs_at is not None:  # the drawn airship, for a critic (constant)
+            airship_observation(self._P[i], t.model.P, t._airship_div,
+                                self._obs[i, t.airship_obs_at:])
         self._steps[i] = 0
         if i < self.render_envs:
             self._trails[i].clear()
