@@ -651,6 +651,26 @@ def test_modes_named_from_eigenvectors_at_station_keeping():
     assert len(modes(longitudinal(A), state_names=LONGITUDINAL_STATES)) >= 3
 
 
+def test_mode_damping_and_frequency_of_known_poles_by_hand():
+    """A 4x4 longitudinal system with the poles -0.3 +/- 2j (damped) and 0.1 +/- 1j
+    (divergent oscillation): wn = |lambda|, zeta = -Re(lambda) / |lambda|, period 2 pi / Im,
+    positive for the damped pair and negative for the growing one."""
+    A = np.zeros((4, 4))
+    A[:2, :2] = [[-0.3, 2.0], [-2.0, -0.3]]
+    A[2:, 2:] = [[0.1, 1.0], [-1.0, 0.1]]
+    md = sorted(modes(A, state_names=LONGITUDINAL_STATES, params=P0), key=lambda x: x.wn)
+    assert len(md) == 2 and all(x.oscillatory and not x.neutral for x in md)
+    grow, damped = md
+    assert damped.eigenvalue == pytest.approx(complex(-0.3, 2.0), abs=1e-12)
+    assert damped.wn == pytest.approx(math.sqrt(4.09), rel=1e-12)
+    assert damped.zeta == pytest.approx(0.3 / math.sqrt(4.09), rel=1e-12)
+    assert damped.period == pytest.approx(math.pi, rel=1e-12)
+    assert grow.wn == pytest.approx(math.sqrt(1.01), rel=1e-12)
+    assert grow.zeta == pytest.approx(-0.1 / math.sqrt(1.01), rel=1e-12)
+    table = mode_table(md)
+    assert "0.148" in table and "-0.100" in table
+
+
 def test_bad_input_raises_value_error_naming_the_problem():
     m = ag.AirshipModel(P0)
     with pytest.raises(ValueError, match="wind_ned"):
