@@ -301,6 +301,21 @@ def test_sb3_options_reach_the_listed_envs():
     assert not np.array_equal(winds[0], [0.0, 3.0, 0.0])
 
 
+def test_sb3_options_for_every_env_reset_each_to_its_own():
+    """Options on every row: each airship starts in its own wind (and the same seed with the
+    same options gives the same first observation as a single env), none reset twice."""
+    winds = [[0.0, 3.0, 0.0], [-2.0, 0.0, 0.1], [1.0, 1.0, 0.0]]
+    venv = make_sb3_vec_env(3, seed=0)
+    venv.set_options([{"wind_ned": w} for w in winds])
+    obs = venv.reset()
+    np.testing.assert_array_equal(np.array(venv.get_attr("wind_ned")), winds)
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    for i, w in enumerate(winds):
+        o, _ = StationKeepingEnv().reset(seed=i, options={"wind_ned": w})
+        np.testing.assert_array_equal(obs[i], o)
+
+
 def test_ppo_trains_on_the_adapter_under_vecnormalize_and_vecmonitor():
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
