@@ -85,3 +85,26 @@ def warm_start_onto_new_entries(run, env_kwargs, n_obs, new_range, seed=0):
     with pytest.raises(ValueError, match="observations"):
         pol.check_env(StationKeepingEnv(integrator=True))
     return pol, src
+
+
+def assert_acts_and_values_as_source(model, venv, source: str, raw, n_src: int) -> None:
+    """``model`` (warm started from the shipped policy ``source`` under the normalizer
+    ``venv``) acts as its source on raw observations ``raw`` (N, n) to 1e-6, and its critic
+    values them as the source's critic values their first ``n_src`` entries, to 1e-5."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from agents.policies import load_policy
+    from agents.warm_start import resolve_source
+
+    src = load_policy(source)
+    src_model = PPO.load(resolve_source(source) / "model.zip", device="cpu")
+    norm = venv.normalize_obs(raw.astype(np.float32))
+    action, _ = model.predict(norm, deterministic=True)
+    np.testing.assert_allclose(action, src.act(raw[:, :n_src]), rtol=0, atol=1e-6)
+    src_norm = np.clip((raw[:, :n_src] - src.obs_mean) / np.sqrt(src.obs_var + src.epsilon),
+                       -10, 10)
+    with torch.no_grad():
+        v = model.policy.predict_values(torch.as_tensor(norm, dtype=torch.float32))
+        v_src = src_model.policy.predict_values(torch.as_tensor(src_norm, dtype=torch.float32))
+    np.testing.assert_allclose(v.numpy(), v_src.numpy(), rtol=0, atol=1e-5)

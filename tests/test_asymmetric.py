@@ -24,6 +24,7 @@ from agents.warm_start import warm_start
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.observation import OBS_DIM, OBS_HIGH, OBS_NAMES
 from airship_gym.envs.vector import StationKeepingVectorEnv
+from tests.helpers import assert_acts_and_values_as_source
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "agents" / "pretrained" / "ppo_station_keeping"
@@ -166,8 +167,6 @@ def test_warm_start_into_the_asymmetric_policy_keeps_the_source_and_seeds_the_bl
     """From the v0 source: the actor acts as the source whatever the integrator and block
     entries hold, the critic values as the source (the block's columns are zero), and the
     block's normaliser statistics are the source's v0 statistics."""
-    from stable_baselines3 import PPO
-
     hp = with_registered_env_kwargs(load_hyperparams(env_id=ROBUST_ENV_ID, overrides=TINY_HP),
                                     ROBUST_ENV_ID)
     venv = make_training_env(hp, seed=0)
@@ -179,18 +178,8 @@ def test_warm_start_into_the_asymmetric_policy_keeps_the_source_and_seeds_the_bl
     np.testing.assert_array_equal(venv.obs_rms.mean[24:], src_vn.obs_rms.mean)
     np.testing.assert_array_equal(venv.obs_rms.var[24:], src_vn.obs_rms.var)
     np.testing.assert_array_equal(venv.obs_rms.mean[21:24], 0.0)
-    src = load_policy("nominal")
-    src_model = PPO.load(NOMINAL / "model.zip", device="cpu")
-    raw = np.random.default_rng(2).normal(0.0, 1.0, (32, 45))
-    norm = venv.normalize_obs(raw.astype(np.float32))
-    action, _ = model.predict(norm, deterministic=True)
-    np.testing.assert_allclose(action, src.act(raw[:, :21]), rtol=0, atol=1e-6)
-    src_norm = np.clip((raw[:, :21] - src.obs_mean) / np.sqrt(src.obs_var + src.epsilon),
-                       -10, 10)
-    with torch.no_grad():
-        v = model.policy.predict_values(torch.as_tensor(norm, dtype=torch.float32))
-        v_src = src_model.policy.predict_values(torch.as_tensor(src_norm, dtype=torch.float32))
-    np.testing.assert_allclose(v.numpy(), v_src.numpy(), rtol=0, atol=1e-5)
+    assert_acts_and_values_as_source(model, venv, "nominal",
+                                     np.random.default_rng(2).normal(0.0, 1.0, (32, 45)), 21)
     venv.close()
 
 

@@ -10,7 +10,6 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-import torch
 
 from agents.policies import PPOPolicy, load_policy
 from agents.train_lib import (
@@ -25,6 +24,7 @@ from airship_gym import AirshipParams
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.sb3 import StationKeepingSB3VecEnv
 from airship_gym.envs.station_keeping import AIRSHIP_OBS_NAMES, N_AIRSHIP_OBS
+from tests.helpers import assert_acts_and_values_as_source
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST = ROOT / "agents" / "pretrained" / "ppo_robust"
@@ -115,8 +115,6 @@ def test_warm_start_from_the_robust_policy_acts_and_values_as_its_source():
     acts as the source, the critic values as the source whatever the blocks hold (their
     columns start at zero), the noise-free block gets the source's first 21 statistics and
     the airship block mean 0, variance 1."""
-    from stable_baselines3 import PPO
-
     hp = with_registered_env_kwargs(load_hyperparams(env_id=ROBUST_ENV_ID, overrides=TINY_HP),
                                     ROBUST_ENV_ID)
     venv = make_training_env(hp, seed=0)
@@ -129,18 +127,8 @@ def test_warm_start_from_the_robust_policy_acts_and_values_as_its_source():
     np.testing.assert_array_equal(venv.obs_rms.mean[24:45], src_vn.obs_rms.mean[:21])
     np.testing.assert_array_equal(venv.obs_rms.mean[45:], 0.0)
     np.testing.assert_array_equal(venv.obs_rms.var[45:], 1.0)
-    src = load_policy("robust")
-    src_model = PPO.load(ROBUST / "model.zip", device="cpu")
-    raw = np.random.default_rng(3).normal(0.0, 1.0, (32, 60))
-    norm = venv.normalize_obs(raw.astype(np.float32))
-    action, _ = model.predict(norm, deterministic=True)
-    np.testing.assert_allclose(action, src.act(raw[:, :24]), rtol=0, atol=1e-6)
-    src_norm = np.clip((raw[:, :24] - src.obs_mean) / np.sqrt(src.obs_var + src.epsilon),
-                       -10, 10)
-    with torch.no_grad():
-        v = model.policy.predict_values(torch.as_tensor(norm, dtype=torch.float32))
-        v_src = src_model.policy.predict_values(torch.as_tensor(src_norm, dtype=torch.float32))
-    np.testing.assert_allclose(v.numpy(), v_src.numpy(), rtol=0, atol=1e-5)
+    assert_acts_and_values_as_source(model, venv, "robust",
+                                     np.random.default_rng(3).normal(0.0, 1.0, (32, 60)), 24)
     assert model.policy.mlp_extractor.value_net[0].in_features == 60
     venv.close()
 
