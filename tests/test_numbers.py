@@ -36,7 +36,9 @@ def state(N=0.0, E=0.0, D=0.0, phi=0.0, theta=0.0, psi=0.0, u=0.0, v=0.0, w=0.0,
 
 # ---------------------------------------------------------------------------- reward terms
 # d = |(3, 4, 12)| = 13 m; phi^2 + theta^2 = 0.01 + 0.04; p^2 + q^2 + r^2 = 0.01 + 0.04 + 0.04
-X = state(N=3.0, E=-4.0, D=12.0, phi=0.1, theta=-0.2, psi=2.0, u=1.0, p=0.1, q=0.2, r=-0.2)
+# u^2 + v^2 + w^2 = 1 + 4 + 4 = 9 (m/s)^2
+X = state(N=3.0, E=-4.0, D=12.0, phi=0.1, theta=-0.2, psi=2.0, u=1.0, v=-2.0, w=2.0, p=0.1,
+          q=0.2, r=-0.2)
 # f_s = 0.5, f_p = 1, f_t = 0.5: (0.25 + 1 + 0.25) / 3 = 0.5
 A = np.array([0.0, 1.0, 0.5, -0.5, 0.0, 0.0, -0.5])
 # a - a_prev = (1, 2, 0, -1, 0, 0, -1): sum of squares 7
@@ -51,17 +53,33 @@ def test_each_reward_term_at_default_weights_by_hand():
     assert t["energy"] == pytest.approx(-0.05 * 0.5, abs=1e-15)  # -0.025
     assert t["action_rate"] == pytest.approx(-0.05 * 7.0 / 28.0, abs=1e-15)  # -0.0125
     assert t["termination"] == 0.0
+    assert t["velocity"] == 0.0  # off by default
     assert reward_terms(X, A, A_PREV, terminated=True)["termination"] == -20.0
+    assert sum(t.values()) == pytest.approx(1.0 / 3.6 - 0.025 - 0.09 - 0.025 - 0.0125, abs=1e-15)
 
 
 def test_each_weight_scales_its_own_term_and_the_radius_the_position():
     w = {"position": 2.0, "attitude": 3.0, "rates": 5.0, "energy": 7.0, "action_rate": 11.0,
-         "termination": 13.0}
+         "termination": 13.0, "velocity": 17.0}
     t = reward_terms(X, A, A_PREV, terminated=True, weights=w, radius=4.0)
     assert t == pytest.approx({"position": 2.0 / (1.0 + 13.0 / 4.0), "attitude": -3.0 * 0.05,
                                "rates": -5.0 * 0.09, "energy": -7.0 * 0.5,
-                               "action_rate": -11.0 * 7.0 / 28.0, "termination": -13.0},
+                               "action_rate": -11.0 * 7.0 / 28.0, "termination": -13.0,
+                               "velocity": -17.0 * 9.0 / (1.0 + 13.0 / 4.0)},
                               abs=1e-14)
+
+
+def test_the_velocity_term_charges_ground_speed_with_the_position_terms_shape():
+    """Full weight per (m/s)^2 at the station, half on the radius, a fifth at 4 R; only the
+    translational velocity counts, in any direction (its norm is the ground speed)."""
+    w = {"velocity": 0.25}
+    at = {0.0: 1.0, 5.0: 0.5, 20.0: 0.2}
+    for d, shape in at.items():
+        for V in ((2.0, 0.0, 0.0), (0.0, -2.0, 0.0), (1.2, 1.6, 0.0), (0.0, 0.0, 2.0)):
+            x = state(N=d, u=V[0], v=V[1], w=V[2], p=0.3, q=-0.3, r=0.3)
+            got = reward_terms(x, A, A_PREV, weights=w)["velocity"]
+            assert got == pytest.approx(-0.25 * 4.0 * shape, abs=1e-15)
+    assert reward_terms(state(p=1.0, q=1.0, r=1.0), A, A_PREV, weights=w)["velocity"] == 0.0
 
 
 def test_the_station_is_subtracted_in_every_axis_and_actions_are_clipped():
@@ -76,8 +94,9 @@ def test_the_station_is_subtracted_in_every_axis_and_actions_are_clipped():
     assert t["action_rate"] == pytest.approx(-0.05 * 8.0 / 28.0, abs=1e-15)
 
 
-def _by_hand(x, a, a_prev, radius=5.0, terminated=False) -> dict[str, float]:
-    """The six terms at the default weights, from the formulas in plain Python."""
+def _by_hand(x, a, a_prev, radius=5.0, terminated=False, w_velocity=0.0) -> dict[str, float]:
+    """The terms at the default weights (``velocity``'s given), from the formulas in plain
+    Python."""
     d = math.sqrt(x[0] ** 2 + x[1] ** 2 + x[2] ** 2)
     a = [min(1.0, max(-1.0, float(v))) for v in a]
     fs, fp, ft = (a[0] + 1) / 2, (a[1] + 1) / 2, abs(a[6])
@@ -85,7 +104,8 @@ def _by_hand(x, a, a_prev, radius=5.0, terminated=False) -> dict[str, float]:
             "rates": -1.0 * (x[9] ** 2 + x[10] ** 2 + x[11] ** 2),
             "energy": -0.05 * (fs * fs + fp * fp + ft * ft) / 3.0,
             "action_rate": -0.05 * sum((ai - bi) ** 2 for ai, bi in zip(a, a_prev)) / 28.0,
-            "termination": -20.0 if terminated else 0.0}
+            "termination": -20.0 if terminated else 0.0,
+            "velocity": -w_velocity * (x[6] ** 2 + x[7] ** 2 + x[8] ** 2) / (1.0 + d / radius)}
 
 
 def test_the_env_and_the_vector_env_pay_the_formula_on_their_own_state():
@@ -118,6 +138,28 @@ def test_the_env_and_the_vector_env_pay_the_formula_on_their_own_state():
     info = env.step(a1)[4]
     assert info["reward_action_rate"] == pytest.approx(-0.05 * 2.8125 / 28.0, abs=1e-15)
     assert info["reward_energy"] == pytest.approx(-0.05 * 0.875 / 3.0, abs=1e-15)
+
+
+def test_the_velocity_term_is_paid_on_the_state_after_the_step_in_both_envs():
+    """With ``reward_weights={"velocity": w}`` the env and the vector env pay
+    ``-w |V|^2 / (1 + d / R)`` on their own state, and the other terms are unchanged."""
+    from airship_gym.envs.vector import StationKeepingVectorEnv
+
+    x0 = state(N=2.0, E=-1.0, D=0.5, u=1.5, v=-0.5, w=0.25)
+    kw = dict(CALM, reward_weights={"velocity": 0.3})
+    env = StationKeepingEnv(**kw)
+    env.reset(seed=0, options={"initial_state": x0})
+    venv = StationKeepingVectorEnv(num_envs=2, **kw)
+    venv.reset(seed=0, options={"initial_state": np.stack([x0, x0])})
+    a = np.array([0.5, -0.5, 1.0, -1.0, 0.25, 0.0, 0.5])
+    _, r, _, _, info = env.step(a)
+    _, vr, _, _, vinfo = venv.step(np.stack([a, a]))
+    expect = _by_hand(env.state, a, np.zeros(7), w_velocity=0.3)
+    assert expect["velocity"] < -0.1  # about 1.6 m/s, 2 m out
+    assert {t: info[f"reward_{t}"] for t in REWARD_TERMS} == pytest.approx(expect, abs=1e-12)
+    assert {t: vinfo[f"reward_{t}"][0] for t in REWARD_TERMS} == pytest.approx(expect,
+                                                                              abs=1e-12)
+    assert r == pytest.approx(sum(expect.values()), abs=1e-12) and vr[0] == pytest.approx(r)
 
 
 def test_the_termination_penalty_is_paid_on_the_terminating_step_only():
@@ -400,7 +442,7 @@ def test_the_vertical_wind_is_symmetric_about_zero():
 
 
 def test_reward_weights_defaults_are_the_documented_ones():
-    assert RewardWeights().vector(5.0).tolist() == [1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 5.0]
+    assert RewardWeights().vector(5.0).tolist() == [1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 0.0, 5.0]
 
 
 # ---------------------------------------------------------------------------- sensors

@@ -16,18 +16,18 @@ one float64 row ``E``, its random generator in one uint64 entry of ``R`` and the
 vector ``C``:
 
 ``E`` (row of :data:`E_SIZE`): state (12) | previous clipped action (7) | wind NED of the next
-step (3) | station (3) | outputs: reward, distance, the six reward terms | mean wind (3) |
+step (3) | station (3) | outputs: reward, distance, the reward terms | mean wind (3) |
 time (1) | turbulence on (1) and filter state (5) | gust (6) | actuator positions (7,
 normalized; with ideal actuators the command applied in the last step) | delayed command (7)
 | integrated position error (3, NED, m s) | thrust gains of engines and tail (2) | wind of the
 last step (3) | turbulence coefficients | disturbance estimate (6, body axes, m/s^2 and
 rad/s^2) | the observer's velocity noise of the last measurement (6).
 
-``C`` (:data:`C_SIZE`): action low (7) | action high (7) | reward weights and radius (7) |
-max distance | max roll/pitch | dt | RK4 substeps | formulation | aero mode | observation
-scales (31) | actuators on | command delay on | sensor noise on | integrator on | integrator
-clamp (m s) | integrator scale (m s) | integrator error clamp (m) | integrator zone (m) |
-actuator lags (7) and
+``C`` (:data:`C_SIZE`): action low (7) | action high (7) | reward weights and radius
+(``N_TERMS + 1``) | max distance | max roll/pitch | dt | RK4 substeps | formulation | aero
+mode | observation scales (31) | actuators on | command delay on | sensor noise on |
+integrator on | integrator clamp (m s) | integrator scale (m s) | integrator error clamp (m) |
+integrator zone (m) | actuator lags (7) and
 rates (7) | noise standard deviations (14) | offset of the privileged block in the observation
 (0: none) | offset of the observed actuator positions (0: none) | offset of the disturbance
 estimate (0: none) | the observer's filter coefficient | the observer's parameter vector (the
@@ -100,13 +100,13 @@ E_SIZE = E_DN + N_DISTURBANCE
 C_LOW = 0
 C_HIGH = 7
 C_REWARD = 14
-C_MAXDIST = 21
-C_MAXANGLE = 22
-C_DT = 23
-C_NSUB = 24
-C_FORM = 25
-C_AERO = 26
-C_SCALES = 27
+C_MAXDIST = C_REWARD + N_TERMS + 1
+C_MAXANGLE = C_MAXDIST + 1
+C_DT = C_MAXANGLE + 1
+C_NSUB = C_DT + 1
+C_FORM = C_NSUB + 1
+C_AERO = C_FORM + 1
+C_SCALES = C_AERO + 1
 C_ACT_ON = C_SCALES + MAX_OBS_DIM
 C_DELAY_ON = C_ACT_ON + 1
 C_NOISE_ON = C_DELAY_ON + 1
@@ -340,7 +340,8 @@ def step_core(a, E, C, P, R, work, obs):
     if E[E_TON] != 0.0 or gusty:
         wind_of_time(E, wind)
     terms = E[E_TERMS:E_TERMS + N_TERMS]
-    total, d = reward_terms_into(x, station, ac, prev, code > 0, C[C_REWARD:C_REWARD + 7], terms)
+    total, d = reward_terms_into(x, station, ac, prev, code > 0,
+                                 C[C_REWARD:C_REWARD + N_TERMS + 1], terms)
     E[E_REWARD] = total
     E[E_DIST] = d
     for i in range(7):

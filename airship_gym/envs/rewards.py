@@ -13,12 +13,18 @@ term                formula                                                defau
 ``energy``          ``-w_energy (f_s^2 + f_p^2 + f_t^2) / 3``              0.05
 ``action_rate``     ``-w_action_rate sum_i (a_i - a_prev,i)^2 / 28``       0.05
 ``termination``     ``-w_termination`` on the step that terminates         20.0
+``velocity``        ``-w_velocity |V|^2 / (1 + d / R)``                    0 (off)
 ==================  =====================================================  ==============
 
 ``f_s = (a_0 + 1) / 2`` and ``f_p = (a_1 + 1) / 2`` are the engines' propeller speeds as
 fractions of the maximum (so ``f_s^2``, ``f_p^2`` are their thrust fractions,
 :mod:`airship_gym.envs.actions`), ``f_t = |a_6|`` the tail motor's thrust fraction;
 ``(a_i - a_prev,i)^2 / 28`` averages the squared change over the 7 entries, each at most 4.
+``V = (u, v, w)`` is the CV's inertial velocity (its norm the ground speed, m/s): the
+``velocity`` term charges speed near the station with the position term's shape (the full
+weight per (m/s)^2 at the station, half on the radius), so that a policy learns to arrive
+slowly rather than to swing through the station; far out it costs little. It is off by
+default, so the rewards of the registered tasks are unchanged.
 
 The position term is 1 at the station, 0.5 on the radius and still decreasing outside it
 (0.17 at 25 m, 0.09 at 50 m): it always pays to move towards the centre, so a policy cannot
@@ -45,7 +51,8 @@ from ..util.validation import as_finite_array
 
 __all__ = ["REWARD_TERMS", "RewardWeights", "reward_terms", "reward_terms_into"]
 
-REWARD_TERMS = ("position", "attitude", "rates", "energy", "action_rate", "termination")
+REWARD_TERMS = ("position", "attitude", "rates", "energy", "action_rate", "termination",
+                "velocity")
 N_TERMS = len(REWARD_TERMS)
 
 
@@ -67,6 +74,9 @@ class RewardWeights:
         On the mean squared change of the normalized action.
     termination : float
         Penalty on the step that terminates the episode (not on truncation).
+    velocity : float
+        Per (m/s)^2 of ground speed at the station, falling off as the position term does
+        (0 by default: off).
     """
 
     position: float = 1.0
@@ -75,6 +85,7 @@ class RewardWeights:
     energy: float = 0.05
     action_rate: float = 0.05
     termination: float = 20.0
+    velocity: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -101,21 +112,21 @@ class RewardWeights:
         raise ValueError(f"reward_weights must be None, a dict or RewardWeights, got {value!r}")
 
     def vector(self, radius: float) -> np.ndarray:
-        """Packed for the kernel: the six weights, then the radius."""
+        """Packed for the kernel: the weights in :data:`REWARD_TERMS` order, then the radius."""
         return np.array([*astuple(self), float(radius)])
 
 
 @njit(cache=True, nogil=True)
 def reward_terms_into(x, station, a, a_prev, terminated, w, out):
-    """Kernel: write the six terms (:data:`REWARD_TERMS` order) into ``out``; return their sum
+    """Kernel: write the terms (:data:`REWARD_TERMS` order) into ``out``; return their sum
     and the distance.
 
     ``x`` state (12,), ``station`` (3,), ``a``/``a_prev`` clipped normalized actions (7,),
-    ``terminated`` bool, ``w`` = ``RewardWeights.vector(radius)`` (7,).
+    ``terminated`` bool, ``w`` = ``RewardWeights.vector(radius)`` (``N_TERMS + 1``,).
     """
     dN, dE, dD = x[0] - station[0], x[1] - station[1], x[2] - station[2]
     d = math.sqrt(dN * dN + dE * dE + dD * dD)
-    q = d / w[6]
+    q = d / w[N_TERMS]
     out[0] = w[0] / (1.0 + q)
     out[1] = -w[1] * (x[3] * x[3] + x[4] * x[4])
     out[2] = -w[2] * (x[9] * x[9] + x[10] * x[10] + x[11] * x[11])
@@ -129,7 +140,9 @@ def reward_terms_into(x, station, a, a_prev, terminated, w, out):
         s += di * di
     out[4] = -w[4] * s / 28.0
     out[5] = -w[5] if terminated else 0.0
-    total = out[0] + out[1] + out[2] + out[3] + out[4] + out[5]
+    # off (weight 0) it is exactly 0, also on a diverged state's overflowing speed
+    out[6] = -w[6] * (x[6] * x[6] + x[7] * x[7] + x[8] * x[8]) / (1.0 + q) if w[6] > 0 else 0.0
+    total = out[0] + out[1] + out[2] + out[3] + out[4] + out[5] + out[6]
     return total, d
 
 

@@ -31,7 +31,7 @@ from ..util.validation import (
 from . import kernels as K
 from .avionics import ActuatorModel, SensorModel
 from .observation import DEFAULT_SCALES, OBS_DIM, OBS_HIGH, OBS_NAMES
-from .rewards import REWARD_TERMS, RewardWeights
+from .rewards import N_TERMS, REWARD_TERMS, RewardWeights
 from .sampling import (
     CONTROL_PERIOD,
     Envelope,
@@ -139,7 +139,7 @@ def build_constants(model: AirshipModel, weights: RewardWeights, radius: float,
     C = np.zeros(K.C_SIZE)
     C[K.C_LOW:K.C_LOW + 7] = model.action_low
     C[K.C_HIGH:K.C_HIGH + 7] = model.action_high
-    C[K.C_REWARD:K.C_REWARD + 7] = weights.vector(radius)
+    C[K.C_REWARD:K.C_REWARD + N_TERMS + 1] = weights.vector(radius)
     C[K.C_MAXDIST] = max_distance
     C[K.C_MAXANGLE] = max_angle
     C[K.C_DT] = dt
@@ -306,7 +306,7 @@ class StationKeepingEnv(gym.Env):
 
     ## Rewards
 
-    The sum of six terms, each returned in ``info`` as ``reward_<term>``
+    The sum of seven terms, each returned in ``info`` as ``reward_<term>``
     (:mod:`airship_gym.envs.rewards`), with ``d`` the distance of the CV to the station and
     ``R = radius``::
 
@@ -316,11 +316,12 @@ class StationKeepingEnv(gym.Env):
         energy      = -w_energy (f_s^2 + f_p^2 + f_t^2) / 3     (thrust fractions of max)
         action_rate = -w_action_rate |a - a_prev|^2 / 28
         termination = -w_termination on the terminating step
+        velocity    = -w_velocity |V|^2 / (1 + d / R)               (V ground velocity, m/s)
 
-    Defaults ``w = (1.0, 0.5, 1.0, 0.05, 0.05, 20.0)``. The position term prefers the centre
-    (1 there, 0.5 on the radius, still decreasing outside), so there is nothing to gain by
-    riding the edge of the radius; a perfect hover at the station in still air scores 1 per
-    step, the maximum.
+    Defaults ``w = (1.0, 0.5, 1.0, 0.05, 0.05, 20.0, 0.0)``: the velocity term is off. The
+    position term prefers the centre (1 there, 0.5 on the radius, still decreasing outside), so
+    there is nothing to gain by riding the edge of the radius; a perfect hover at the station
+    in still air scores 1 per step, the maximum.
 
     ## Starting State
 
@@ -360,8 +361,8 @@ class StationKeepingEnv(gym.Env):
     ``wind_ned`` (3,) m/s (the wind of the step: mean, turbulence and gust; at reset the
     wind of the first step), ``distance`` (m, CV to station), ``is_success`` (distance <=
     radius), ``diverged`` (bool) and, after a step, ``reward_position``, ``reward_attitude``,
-    ``reward_rates``, ``reward_energy``, ``reward_action_rate``, ``reward_termination`` (they
-    sum to the reward).
+    ``reward_rates``, ``reward_energy``, ``reward_action_rate``, ``reward_termination``,
+    ``reward_velocity`` (they sum to the reward).
 
     ## Arguments
 
@@ -688,12 +689,10 @@ class StationKeepingEnv(gym.Env):
         code = K.env_step(a, self._E, self._C, self._P, self._R, self._work, self._obs)
         if code < 0:
             raise ValueError(f"action contains NaN or inf: {action!r}")
-        reward, d, t0, t1, t2, t3, t4, t5 = self._E[K.E_REWARD:K.E_TERMS + 6].tolist()
+        reward, d, *terms = self._E[K.E_REWARD:K.E_TERMS + N_TERMS].tolist()
         info = {"wind_ned": self._E[K.E_WSTEP:K.E_WSTEP + 3].copy(), "distance": d,
-                "is_success": d <= self.radius,
-                "diverged": code == 3, "reward_position": t0, "reward_attitude": t1,
-                "reward_rates": t2, "reward_energy": t3, "reward_action_rate": t4,
-                "reward_termination": t5}
+                "is_success": d <= self.radius, "diverged": code == 3,
+                **dict(zip(_REWARD_KEYS, terms, strict=True))}
         if self.render_mode is not None:
             self._time += self.dt
             self._trail.append(tuple(self._E[:3].tolist()))
