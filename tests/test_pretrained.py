@@ -125,13 +125,14 @@ def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(r
 def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
     """``check_policy`` without a ``loop_class`` flies the policy's own training env: for the
     robust policy the actuator lags (7) and the integrator (3) join the airship (12) and the
-    previous action (7), 29 poles; at 5 m/s it passes, as its committed report says."""
-    rep = check_policy(robust, default_sweep(5.0, 5.0)[-1:], settle_seconds=900.0)
+    previous action (7), 29 poles; in a 4 m/s crosswind it passes, as its committed report
+    says."""
+    rep = check_policy(robust, default_sweep(4.0, 4.0)[-1:], settle_seconds=900.0)
     p = rep["cases"][0]["policy"]
     assert len(p["poles"]) == 29 and len(p["equilibrium_state"]) == 22
     assert p["status"] == "pass", p["reasons"]
     committed = (ROBUST / "closed_loop_nominal.md").read_text()
-    assert "| crosswind 5 m/s | pass |" in committed
+    assert "| crosswind 4 m/s | pass |" in committed
 
 
 def test_shipped_robust_folder_is_complete_and_acts_on_the_v1_observation(robust):

@@ -1,5 +1,5 @@
 env_id: airship_gym/StationKeeping-v1
-seed: 1
+seed: 32
 total_timesteps: 10000000
 hyperparams:
   n_envs: 32
@@ -38,6 +38,8 @@ hyperparams:
         probability: 0.5
     actuators: true
     sensor_noise: null
+    reward_weights:
+      velocity: 0.25
   smoothness_coef: 1.0
-  init_from: runs/robust_stage1
+  init_from: runs/robust_stage2
   freeze_normalization: true
