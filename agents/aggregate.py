@@ -184,14 +184,27 @@ def interval_estimates(score_dict: Mapping[str, np.ndarray], reps: int = 10_000,
 def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     """``P(X > Y)``: the mean over tasks (columns) of ``P(x > y) + P(x = y) / 2`` for a run
     ``x`` of X and ``y`` of Y (rliable's Mann-Whitney form; 1 when every run of X beats every
-    run of Y in every task, 0.5 for identical sets)."""
-    from rliable import metrics
+    run of Y in every task, 0.5 for identical sets).
 
+    The same number as rliable's ``metrics.probability_of_improvement`` (its Mann-Whitney U
+    over ``runs_x * runs_y`` per task), counted by broadcasting: rliable calls
+    ``scipy.stats.mannwhitneyu`` once per task, about 1.5 ms a task, which a bootstrap of
+    10,000 resamples over 32 tasks and every pair of configurations turns into hours.
+
+    Raises
+    ------
+    ValueError
+        For matrices that are not (runs, tasks) with the same tasks, or hold NaN or inf.
+    """
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
-    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1]:
+    if x.ndim != 2 or y.ndim != 2 or x.shape[1] != y.shape[1] or not x.size or not y.size:
         raise ValueError(f"x and y must be (runs, tasks) with the same tasks, got {x.shape} "
                          f"and {y.shape}")
-    return float(metrics.probability_of_improvement(x, y))
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise ValueError("x and y must be finite scores (NaN or inf found)")
+    a, b = x[:, None, :], y[None, :, :]
+    per_task = (a > b).mean(axis=(0, 1)) + 0.5 * (a == b).mean(axis=(0, 1))
+    return float(per_task.mean())
 
 
 def improvement_estimates(score_dict: Mapping[str, np.ndarray], pairs: Sequence[tuple[str, str]],

@@ -71,6 +71,24 @@ def test_probability_of_improvement_by_hand():
         agg.probability_of_improvement(np.ones((2, 2)), np.ones((2, 3)))
 
 
+def test_probability_of_improvement_is_rliables_mann_whitney_form():
+    """The broadcast count equals rliable's per-task Mann-Whitney U over runs_x * runs_y, on
+    matrices with ties (scores rounded to 0.1), identical sets and one run."""
+    from rliable import metrics
+
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        n, m, tasks = rng.integers(1, 6), rng.integers(1, 6), rng.integers(1, 33)
+        x = np.round(rng.uniform(0, 1, (n, tasks)), 1)
+        y = x.copy() if rng.uniform() < 0.2 else np.round(rng.uniform(0, 1, (m, tasks)), 1)
+        assert agg.probability_of_improvement(x, y) == pytest.approx(
+            metrics.probability_of_improvement(x, y), abs=1e-12)
+    with pytest.raises(ValueError, match="finite"):
+        agg.probability_of_improvement(np.array([[np.nan]]), np.ones((2, 1)))
+    with pytest.raises(ValueError, match="same tasks"):
+        agg.probability_of_improvement(np.ones((0, 2)), np.ones((2, 2)))
+
+
 def test_the_intervals_are_seeded_with_0_by_default():
     """The reports' default seed is 0: the defaults reproduce seed 0's intervals exactly and
     seed 1 gives others."""
