@@ -10,8 +10,8 @@ shuffles them with a seed and prints the first ``n``, so a set is drawn, not cho
     python scripts/mutants.py apply TREE '["airship_gym/envs/kernels.py", 172, 45, 48, "bin"]'
 
 ``apply`` changes that one token in a copy of the tree (``TREE``); run the tests there, with the
-compiled caches (``*.nbi``, ``*.nbc``) removed first. docs/testing.md has the sets drawn so far
-and what caught each mutation.
+compiled caches (``*.nbi``, ``*.nbc``) removed first. docs/studies/mutation-testing.md has the
+sets drawn so far and what caught each mutation.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""scripts/mutants.py: the mutation points of docs/testing.md are drawn reproducibly and applied
-one token at a time."""
+"""scripts/mutants.py: the mutation points of docs/studies/mutation-testing.md are drawn
+reproducibly and applied one token at a time."""
 
 from __future__ import annotations
 
