@@ -432,40 +432,35 @@ class StationKeepingEnv(gym.Env):
     with reference trajectories. Before that rule, both ids were changed in place, as listed
     here (dates UTC, with the revision; ``CHANGELOG.md`` has the same list):
 
-    * v1: the robust task, registered 2026-12-16 (``4e8814d``). Observes the integrated
+    * v1 (registered 2026-12-16, ``4e8814d``): the robust task. Observes the integrated
       position error (24 entries) and, on its defaults, draws the airship from its
       uncertainty (``randomize=True``), blows the handbook turbulence of each episode's mean
       wind (``turbulence=1.0``) with a 1-cosine gust in half the episodes, and flies the
       actuators and sensors as built (``actuators=True, sensor_noise=True``). Every argument
-      can still be set. Changed in place:
-
-      - 2026-12-16 (``f5def91``, 16 minutes after registration): the integrator runs only
-        within 5 m of the station (conditional integration; before, it integrated
-        everywhere), and the drawn airship's ranges narrowed (inertias +/-25 % to +/-22 %,
-        axial and cross-flow drag +/-35 % to +/-31 %, Munk efficiency 0.6-1.0 to 0.63-0.97,
-        fin efficiency +/-28 % to +/-21 %, fin lift and control slopes to +/-9 %).
-      - 2026-12-16 (``3af22b6``): the turbulence and sensor-noise normals come from a
-        ziggurat instead of Box-Muller: the same distribution, other draws, so a seeded
-        episode is not the one it was.
-      - 2026-12-17 (``8528055``): a finite tail-motor rate limit
-        (``actuators={"tail_rate": r}``) slews the tail action at ``r`` per second instead of
-        ``2 r``. The as-built tail motor has no rate limit, so v1's defaults did not change.
-
-      v1's default episodes are those of ``3af22b6`` and after.
-
-    * v0: the bare model, registered 2026-12-14 (``879137f``). Changed in place:
-
-      - 2026-12-14 (``34ce70e``): the termination sphere grew from 50 m to 100 m and the
-        position reward changed from ``1 / (1 + (d / R)^2)`` to ``1 / (1 + d / R)``.
-      - 2026-12-15 (``8448295``): the engines are commanded by propeller speed, thrust
-        ``25 N ((a + 1) / 2)^2``; before, the thrust was affine in the action,
-        ``25 N (a + 1) / 2``.
-      - 2026-12-16 (``4e8814d``): turbulence, gusts, actuators, sensors and the integrator
-        were added as arguments, all off by default (v0's episodes unchanged); with
-        ``randomize=True`` (not a default) every parameter of the data file is drawn instead
-        of the heaviness in +/-0.05 and ``a_z`` in 0.4-0.8 m only.
-
-      v0's default episodes are those of ``8448295`` and after.
+      can still be set. Its default episodes are those of ``3af22b6`` and after.
+    * v1, changed in place 2026-12-16 (``f5def91``, 16 minutes after registration): the
+      integrator runs only within 5 m of the station (conditional integration; before, it
+      integrated everywhere), and the drawn airship's ranges narrowed (inertias +/-25 % to
+      +/-22 %, axial and cross-flow drag +/-35 % to +/-31 %, Munk efficiency 0.6-1.0 to
+      0.63-0.97, fin efficiency +/-28 % to +/-21 %, fin lift and control slopes to +/-9 %).
+    * v1, changed in place 2026-12-16 (``3af22b6``): the turbulence and sensor-noise normals
+      come from a ziggurat instead of Box-Muller: the same distribution, other draws, so a
+      seeded episode is not the one it was.
+    * v1 and v0, changed in place 2026-12-17 (``8528055``): a finite tail-motor rate limit
+      (``actuators={"tail_rate": r}``) slews the tail action at ``r`` per second instead of
+      ``2 r``. The as-built tail motor has no rate limit, so neither id's defaults changed.
+    * v0 (registered 2026-12-14, ``879137f``): the bare model of the paper. Its default
+      episodes are those of ``8448295`` and after.
+    * v0, changed in place 2026-12-14 (``34ce70e``): the termination sphere grew from 50 m to
+      100 m and the position reward changed from ``1 / (1 + (d / R)^2)`` to
+      ``1 / (1 + d / R)``.
+    * v0, changed in place 2026-12-15 (``8448295``): the engines are commanded by propeller
+      speed, thrust ``25 N ((a + 1) / 2)^2``; before, the thrust was affine in the action,
+      ``25 N (a + 1) / 2``.
+    * v0, changed in place 2026-12-16 (``4e8814d``): turbulence, gusts, actuators, sensors
+      and the integrator were added as arguments, all off by default (v0's default episodes
+      unchanged); with ``randomize=True`` (not a default) every parameter of the data file
+      is drawn instead of the heaviness in +/-0.05 and ``a_z`` in 0.4-0.8 m only.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 10}
