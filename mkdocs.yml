@@ -45,6 +45,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/hooks/griffe_roles.py:SphinxRoles
             docstring_style: numpy
             docstring_section_style: table
             show_source: false

@@ -47,8 +47,10 @@ def _resolve(target: str, context: str):
     """The object a role names (``.x`` relative to the package of ``context``), or None."""
     if target.startswith("."):
         target = context.rsplit(".", 1)[0] + target
-    elif "." in target and not target.startswith("airship_gym."):
-        return None  # outside the package the reference renders (agents, numpy, ...)
+    elif "." not in target:
+        target = f"{context}.{target}"
+    if not target.startswith("airship_gym."):
+        return None  # outside the package whose members the reference links (agents, numpy)
     parts = target.split(".")
     for cut in range(len(parts), 0, -1):
         try:
@@ -61,8 +63,6 @@ def _resolve(target: str, context: str):
         except AttributeError:
             return None
         return obj
-    if "." not in target:  # a name of the context module itself
-        return getattr(importlib.import_module(context), target, None)
     return None
 
 
