@@ -113,8 +113,15 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
         iterator = tqdm(iterator, desc=f"{getattr(policy, 'name', 'policy')}: {n} episodes",
                         unit="step", leave=False)
     n_late_steps = max(1, T - int(round(30.0 / dt)))
+    privileged = bool(getattr(policy, "privileged", False))
     for k in iterator:
-        a = np.clip(np.asarray(policy.act(obs), dtype=np.float64), -1.0, 1.0)
+        if privileged:  # an oracle (the MPC's bound) is told the truth of every episode
+            truth = {"state": venv.states, "wind_ned": venv.winds_ned, "station": station,
+                     "params": [venv._params(i) for i in range(n)], "low": low, "high": high}
+            a = policy.act(obs, truth=truth)
+        else:
+            a = policy.act(obs)
+        a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)
         obs, rew, term, trunc, info = venv.step(a)
         x = venv.states
         live = alive.copy()

@@ -599,8 +599,11 @@ def observation_kwargs(policy) -> dict:
 
 def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
     """A policy from a short spec: ``"lqr"``, ``"lqi"`` (the LQR with integral action),
-    ``"trim-hold"``, a name of :data:`PRETRAINED` (``"pretrained"`` or ``"robust"``: the
-    shipped robust PPO policy, the default; ``"nominal"``: the shipped nominal one),
+    ``"trim-hold"``, ``"mpc"`` (the deployable model-predictive controller,
+    :class:`agents.controllers.mpc.MPCController`) or ``"mpc-oracle"`` (the oracle MPC, told
+    the true state, airship and wind by the evaluation loop), a name of :data:`PRETRAINED`
+    (``"pretrained"`` or ``"robust"``: the shipped robust PPO policy, the default;
+    ``"nominal"``: the shipped nominal one),
     a path to a run folder holding ``model.zip`` and ``vecnormalize.pkl`` or to an rl-zoo3
     run folder, or the path of a model ``.zip`` in one of them (an rl-zoo3 run's
     ``best_model.zip``), or of a training checkpoint (``<run>/checkpoints/ckpt_<T>.zip``, with
@@ -629,6 +632,10 @@ def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
 
         top = Envelope.of(AirshipParams.as800()).wind_horizontal
         wind_max = check_real(wind_max, "wind_max", low=0.0, high=top)
+    if isinstance(spec, str) and spec in ("mpc", "mpc-oracle"):
+        from .controllers import make_controller
+
+        return make_controller(spec)
     if spec == "lqr":
         from .lqr import LQRPolicy
 
@@ -662,5 +669,5 @@ def load_policy(spec: str, wind_max: float = 5.0, env=None) -> Policy:
                 policy.check_env(env)
             return policy
         return PPOPolicy.load(path.parent, name=path.parent.name, model_file=path.name, env=env)
-    raise ValueError(f"unknown policy {str(spec)!r}: use lqr, lqi, trim-hold, "
+    raise ValueError(f"unknown policy {str(spec)!r}: use lqr, lqi, trim-hold, mpc, mpc-oracle, "
                      f"{', '.join(PRETRAINED)} or a run folder (no folder {str(path)!r})")

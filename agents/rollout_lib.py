@@ -53,7 +53,14 @@ def rollout(policy, seed: int = 0, wind_ned=None, env_kwargs: dict | None = None
     terminated = truncated = False
     k = 0
     while not (terminated or truncated):
-        a = np.clip(np.asarray(policy.act(obs), dtype=np.float64), -1, 1)
+        if getattr(policy, "privileged", False):  # an oracle is told the truth
+            truth = {"state": base.state[None], "wind_ned": np.asarray(base.wind_ned)[None],
+                     "params": [base.model.params], "station": np.asarray(base.station),
+                     "low": low, "high": high}
+            a = policy.act(obs[None], truth=truth)[0]
+        else:
+            a = policy.act(obs)
+        a = np.clip(np.asarray(a, dtype=np.float64), -1, 1)
         obs, r, terminated, truncated, info = env.step(a)
         k += 1
         states.append(base.state)

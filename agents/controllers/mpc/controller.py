@@ -1,0 +1,428 @@
+"""Model-predictive station keeping by real-time iteration on the project's own model.
+
+Each control step (the env's ``dt``) and for each airship of the batch:
+
+1. **Shift** the last solution by ``dt`` (states and inputs interpolated onto the new stage
+   times) and **roll it out** from the current state with the compiled RK4
+   (:func:`.prediction.rollout`): a dynamically consistent guess.
+2. **Linearize** every stage along it (:func:`.prediction.linearize_stages`, one compiled call
+   for the whole batch).
+3. **Solve one sparse QP** (:class:`.qp.StageQP`, OSQP, warm-started): stage costs on the
+   distance to the station, the attitude, the velocities and rates, the inputs' distance to the
+   trim and their rates; a terminal cost from the Riccati recursion of the trim's
+   linearization; the thrust set, the surface and tail ranges and the surface rates as hard
+   constraints, the attitude bound as a soft one.
+4. Apply the first input (through :func:`.prediction.virtual_to_physical` and the env's
+   action map).
+
+Two variants (:data:`VARIANTS`):
+
+- ``"oracle"``: given the true state, airship and mean wind of every episode by the evaluation
+  loop (``privileged = True``); the benchmark's achievable bound for this controller class.
+- ``"deployable"``: sees what a policy sees (the env's observation) and flies the nominal
+  airship: a heading integrated from the gyros fixes a frame (the task is symmetric about the
+  vertical, so any frame will do), the mean wind is the low-passed air-data estimate, and a
+  constant NED acceleration (a heavy or light airship, drag or thrust error) is estimated by an
+  observer on the velocity prediction error and enters the prediction (offset-free MPC).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from airship_gym import AirshipModel, AirshipParams
+from airship_gym.analysis.trim import trim_station_keeping
+from airship_gym.envs.actions import physical_to_action
+
+from . import prediction as pred
+from .qp import StageQP, Weights
+
+__all__ = ["MPCConfig", "MPCController", "VARIANTS", "riccati_terminal"]
+
+VARIANTS = ("oracle", "deployable")
+
+
+def _default_weights() -> Weights:
+    # [N, E, D, phi, theta, psi, u, v, w, p, q, r]; inputs [Fx, Fz, dT, de, dr, da, Tt]
+    return Weights(state=np.array([2.0, 2.0, 1.0, 0.2, 0.2, 0.5, 1.0, 1.0, 0.5, 0.3, 0.3, 0.3]),
+                   input=np.array([10.0, 10.0, 10.0, 0.4, 0.4, 0.4, 5.0]),
+                   rate=np.array([20.0, 20.0, 20.0, 1.0, 1.0, 1.0, 10.0]))
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Settings of :class:`MPCController`.
+
+    ``first_stage`` (s, the env's control period) then the stages of ``stages`` (s): the
+    default predicts 0.1 + 4 x 0.5 + 8 x 1.5 = 14.1 s, enough to plan an approach and a stop,
+    fine where the next command is decided and coarse where only the plan's shape matters.
+    Each stage is integrated with RK4 substeps of at most ``substep`` seconds.
+    """
+
+    stages: tuple = (0.5,) * 4 + (1.5,) * 8
+    first_stage: float = 0.1
+    substep: float = 0.5
+    max_angle_deg: float = 25.0
+    #: Surface rate limit used as a constraint (deg/s; the fin servos' rate in the data file).
+    fin_rate_deg: float = 100.0
+    terminal_steps: int = 60
+    weights: Weights = field(default_factory=_default_weights)
+    #: Below this horizontal wind (m/s) the heading is free (no heading cost).
+    calm: float = 0.3
+    #: Deployable: time constants of the wind low-pass and the disturbance observer, s.
+    wind_tau: float = 5.0
+    disturbance_tau: float = 4.0
+    #: Deployable: a new trim when the wind estimate moved by this much (m/s).
+    retrim: float = 0.25
+    solver: str = "piqp"
+    solver_settings: dict = field(default_factory=lambda: {
+        "eps_abs": 1e-5, "eps_rel": 1e-6, "max_iter": 60, "kkt_solver": "sparse_ldlt"})
+
+    def stage_lengths(self) -> np.ndarray:
+        return np.r_[self.first_stage, np.asarray(self.stages, dtype=float)]
+
+    def substeps(self) -> np.ndarray:
+        return np.maximum(1, np.ceil(self.stage_lengths() / self.substep - 1e-9)).astype(int)
+
+
+def riccati_terminal(A, B, Q, R, steps: int) -> np.ndarray:
+    """Cost-to-go of ``steps`` steps of discrete LQR from ``P = Q``: the terminal weight.
+
+    A finite recursion instead of the algebraic Riccati equation, because in calm air two
+    directions of the hover are not controllable and the algebraic equation has no
+    stabilizing solution; the recursion always exists and prices what lies past the horizon.
+    """
+    P = Q.copy()
+    for _ in range(int(steps)):
+        BtP = B.T @ P
+        K = np.linalg.solve(R + BtP @ B, BtP @ A)
+        P = Q + A.T @ P @ (A - B @ K)
+        P = 0.5 * (P + P.T)
+    return P
+
+
+def _limits(model: AirshipModel) -> np.ndarray:
+    lo, hi = model.action_low, model.action_high
+    return np.array([lo[0], hi[0], lo[2], hi[2], hi[3], hi[6]], dtype=float)
+
+
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+class _Episode:
+    """What the controller keeps for one airship of the batch."""
+
+    def __init__(self) -> None:
+        self.qp: StageQP | None = None
+        self.X = self.V = self.z = None
+        self.v_prev = np.zeros(7)
+        self.mu = 0.0
+        self.trim_wind = None
+        # deployable
+        self.psi = 0.0
+        self.wind = None
+        self.dist = np.zeros(3)
+        self.x_last = None
+        self.u_last = None
+        self.steps = 0
+
+
+class MPCController:
+    """Real-time-iteration MPC for station keeping (see the module docstring).
+
+    Parameters
+    ----------
+    variant : {"oracle", "deployable"}
+    model : AirshipModel, optional
+        The model the deployable variant plans with (the nominal AS800 by default); the
+        oracle builds each episode's from its true parameters with this model's formulation
+        and aerodynamics.
+    config : MPCConfig, optional
+    dt : float
+        The env's control period, s.
+    """
+
+    #: Memory is per episode and not a fixed-size vector: the closed-loop check does not
+    #: linearize this controller.
+    memory_names: list[str] = []
+
+    def __init__(self, variant: str = "oracle", model: AirshipModel | None = None,
+                 config: MPCConfig | None = None, dt: float = 0.1) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        self.variant = variant
+        self.privileged = variant == "oracle"
+        self.name = "mpc-oracle" if self.privileged else "mpc"
+        self.model = model if model is not None else AirshipModel(AirshipParams.as800())
+        self.config = config if config is not None else MPCConfig()
+        self.dt = float(dt)
+        if abs(self.config.first_stage - self.dt) > 1e-12:
+            self.config = replace(self.config, first_stage=self.dt)
+        self.H = self.config.stage_lengths()
+        self.nsub = self.config.substeps()
+        self.env_kwargs: dict = {}
+        self.solve_times: list[float] = []
+        self.iterations: list[int] = []
+        self.failures = 0
+        #: The physical commands of every step (n, 7) before the env's clip, if ``record``.
+        self.commands: list[np.ndarray] = []
+        self.record = False
+        self._episodes: list[_Episode] = []
+        self._models: dict = {}
+        self._terminal_cache: dict = {}
+
+    # ------------------------------------------------------------------ interface
+    def reset(self) -> None:
+        """Forget every episode (the next :meth:`act` starts them anew)."""
+        self._episodes = []
+
+    def get_memory(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def set_memory(self, memory) -> None:
+        if np.size(memory):
+            raise ValueError("MPCController has no memory vector")
+
+    def act(self, obs, truth: dict | None = None) -> np.ndarray:
+        """Normalized actions (n, 7) for a batch of observations (n, obs_dim).
+
+        ``truth`` (the oracle only, given by the evaluation loop): ``state`` (n, 12),
+        ``wind_ned`` (n, 3) mean winds, ``params`` (n AirshipParams), ``station`` (3,),
+        ``low``/``high`` the env's physical action bounds.
+        """
+        o = np.asarray(obs, dtype=np.float64)
+        single = o.ndim == 1
+        o = np.atleast_2d(o)
+        n = o.shape[0]
+        if self.privileged and truth is None:
+            raise ValueError("the oracle MPC needs truth= (state, wind_ned, params, station)")
+        if len(self._episodes) != n:
+            self._episodes = [_Episode() for _ in range(n)]
+        if self.privileged:
+            X0 = np.asarray(truth["state"], dtype=float)
+            winds = np.asarray(truth["wind_ned"], dtype=float)
+            station = np.asarray(truth.get("station", np.zeros(3)), dtype=float)
+            models = [self._model_of(p) for p in truth["params"]]
+            dists = np.zeros((n, 3))
+            low = np.asarray(truth.get("low", self.model.action_low))
+            high = np.asarray(truth.get("high", self.model.action_high))
+        else:
+            X0, winds, dists = self._estimate(o)
+            station = np.zeros(3)
+            models = [self.model] * n
+            low, high = self.model.action_low, self.model.action_high
+        U = np.zeros((n, 7))
+        import time
+
+        # 1. references, trims and QPs (new episodes; the deployable's wind moved)
+        for i, ep in enumerate(self._episodes):
+            self._prepare(ep, models[i], X0[i], winds[i], station)
+        # offset-free target: the attitude and inputs at which the estimated disturbance is
+        # balanced at the station (the steady state of the trim's linearization), every second
+        if not self.privileged:
+            for i, ep in enumerate(self._episodes):
+                ep.steps += 1
+                if ep.steps % 10 == 1 and np.any(dists[i]):
+                    self._retarget(ep, dists[i])
+        # 2. shift and roll out
+        Xb = np.zeros((n, len(self.H) + 1, 12))
+        Vb = np.zeros((n, len(self.H), 7))
+        for i, ep in enumerate(self._episodes):
+            V = self._shifted(ep)
+            m = models[i]
+            ok = pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P, m._form,
+                              m.aero, _limits(m), Xb[i])
+            if not ok:
+                V = np.tile(ep.v_ref, (len(self.H), 1))
+                pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P, m._form,
+                             m.aero, _limits(m), Xb[i])
+            Vb[i] = V
+        # 3. linearize all at once
+        PP = np.stack([m.P for m in models])
+        LIM = np.stack([_limits(m) for m in models])
+        A, B, C = pred.linearize_stages(Xb, Vb, self.H, self.nsub, winds, PP,
+                                        self.model._form, self.model.aero, LIM, dists)
+        # 4. one QP each
+        for i, ep in enumerate(self._episodes):
+            t0 = time.perf_counter()
+            ep.qp.update(X0[i], A[i], B[i], C[i], Vb[i], ep.v_prev)
+            z0 = ep.qp.stack(Xb[i], Vb[i])
+            z, ok, it = ep.qp.solve(z0)
+            self.solve_times.append(time.perf_counter() - t0)
+            self.iterations.append(it)
+            if ok:
+                ep.X, ep.V, _ = ep.qp.split(z)
+                ep.X, ep.V = ep.X.copy(), ep.V.copy()
+            else:
+                self.failures += 1
+                ep.X, ep.V = Xb[i], Vb[i]
+            v0 = ep.V[0]
+            u, ep.mu = pred.virtual_to_physical(v0, LIM[i], ep.mu)
+            ep.v_prev = v0.copy()
+            U[i] = u
+            ep.u_last = u
+            ep.x_last = X0[i].copy()
+        if self.record:
+            self.commands.append(U.copy())
+        a = physical_to_action(np.clip(U, low, high), low, high)
+        return a[0] if single else a
+
+    __call__ = act
+
+    # ------------------------------------------------------------------ pieces
+    def _model_of(self, params) -> AirshipModel:
+        key = id(params)
+        m = self._models.get(key)
+        if m is None or m.params is not params:
+            m = AirshipModel(params, formulation=self.model.formulation,
+                             aerodynamics=self.model.aerodynamics)
+            self._models[key] = m
+        return m
+
+    def _prepare(self, ep: _Episode, model: AirshipModel, x0, wind, station) -> None:
+        """Trim, references, terminal cost and the QP of an episode, when it needs them."""
+        cfg = self.config
+        wh = float(np.hypot(wind[0], wind[1]))
+        if ep.qp is not None and (self.privileged or (
+                ep.trim_wind is not None and np.linalg.norm(wind - ep.trim_wind) < cfg.retrim)):
+            # the reference heading follows the current one in calm air
+            if wh < cfg.calm:
+                self._set_reference(ep, model, x0, wind, station, new_qp=False)
+            return
+        self._set_reference(ep, model, x0, wind, station, new_qp=ep.qp is None)
+
+    def _set_reference(self, ep, model, x0, wind, station, new_qp: bool) -> None:
+        cfg = self.config
+        wh = float(np.hypot(wind[0], wind[1]))
+        calm = wh < cfg.calm
+        heading = float(x0[5]) if calm else math.atan2(-wind[1], -wind[0])
+        # in calm air the trim is solved at heading 0 and turned to the current heading
+        key = (id(model.params), round(float(wind[0]), 3), round(float(wind[1]), 3),
+               round(float(wind[2]), 3), calm, tuple(np.round(station, 6)))
+        cached = self._terminal_cache.get(key)
+        if cached is None:
+            try:
+                trim = trim_station_keeping(model, wind_ned=wind, position=station,
+                                            heading=0.0 if calm else heading)
+                xt, ut = trim.state.copy(), trim.action.copy()
+            except ValueError:  # no trim within the limits: hold attitude level, engines idle
+                xt = np.zeros(12)
+                xt[:3] = station
+                xt[5] = 0.0 if calm else heading
+                ut = np.zeros(7)
+            vt = pred.physical_to_virtual(ut)
+            w = cfg.weights
+            h = float(cfg.stages[-1])
+            H1 = np.array([h])
+            A, B, _ = pred.linearize_stages(np.stack([xt, xt]), vt[None], H1,
+                                            np.array([max(1, int(np.ceil(h / cfg.substep)))]),
+                                            wind, model.P, model._form, model.aero,
+                                            _limits(model))
+            Q = np.diag(w.state ** -2.0) * h
+            if calm:
+                Q[5, 5] = 0.0
+            R = np.diag(w.input ** -2.0) * h
+            Pt = riccati_terminal(A[0], B[0], Q, R, cfg.terminal_steps)
+            cached = (xt, vt, Pt, (A[0] - np.eye(12)) / h, B[0] / h)
+            if len(self._terminal_cache) > 4096:
+                self._terminal_cache.clear()
+            self._terminal_cache[key] = cached
+        xt, vt, Pt, Ac, Bc = cached
+        ep.AB_trim = (Ac, Bc)
+        ep.P_term = Pt
+        if calm:  # turn the terminal weight's horizontal position block to the heading
+            T = np.eye(12)
+            c, s_ = math.cos(heading), math.sin(heading)
+            T[:2, :2] = [[c, -s_], [s_, c]]
+            Pt = T @ Pt @ T.T
+        x_ref = xt.copy()
+        x_ref[5] = float(x0[5]) + _wrap(heading - float(x0[5]))
+        weights = cfg.weights
+        if calm:
+            weights = replace(weights, state=np.where(np.arange(12) == 5, np.inf, weights.state))
+        if new_qp or ep.qp is None:
+            ep.qp = StageQP(self.H, _limits(model), math.radians(cfg.fin_rate_deg),
+                            math.radians(cfg.max_angle_deg), cfg.solver_settings, cfg.solver)
+            ep.v_prev = vt.copy()
+            ep.V = np.tile(vt, (len(self.H), 1))
+            ep.mu = 0.0
+        ep.qp.set_cost(x_ref, vt, weights, Pt)
+        ep.v_ref = vt
+        ep.x_ref = x_ref
+        ep.trim_wind = np.array(wind, dtype=float)
+
+    def _retarget(self, ep: _Episode, dist) -> None:
+        """References that balance ``dist``: ``[A_c B_c] [dx; dv] = -G dist`` in the velocity
+        and rate rows, solved for roll, pitch and the inputs (weighted least norm)."""
+        Ac, Bc = ep.AB_trim
+        w = self.config.weights
+        S = _dcm(*ep.x_ref[3:6])
+        M = np.hstack([Ac[6:12, 3:5] * w.state[3:5], Bc[6:12] * w.input])
+        sol = np.linalg.lstsq(M, -np.r_[S @ dist, np.zeros(3)], rcond=None)[0]
+        x_ref = ep.x_ref.copy()
+        x_ref[3:5] += sol[:2] * w.state[3:5]
+        v_ref = ep.v_ref + sol[2:] * w.input
+        weights = w
+        if float(np.hypot(*ep.trim_wind[:2])) < self.config.calm:
+            weights = replace(w, state=np.where(np.arange(12) == 5, np.inf, w.state))
+        ep.qp.set_cost(x_ref, v_ref, weights, ep.P_term)
+
+    def _shifted(self, ep: _Episode) -> np.ndarray:
+        """The last inputs moved on by one control period (held past the horizon)."""
+        t = np.r_[0.0, np.cumsum(self.H)]
+        idx = np.searchsorted(t, t[:-1] + self.dt, side="right") - 1
+        idx = np.clip(idx, 0, len(self.H) - 1)
+        return ep.V[idx].copy()
+
+    # ------------------------------------------------------------------ deployable
+    def _estimate(self, o: np.ndarray):
+        """State (n, 12) in each episode's own frame, mean wind and disturbance estimates."""
+        from agents.lqr import decode_observation
+
+        cfg = self.config
+        d = decode_observation(o)
+        n = o.shape[0]
+        X = np.zeros((n, 12))
+        winds = np.zeros((n, 3))
+        dists = np.zeros((n, 3))
+        for i, ep in enumerate(self._episodes):
+            phi, theta = float(d["phi"][i]), float(d["theta"][i])
+            p, q, r = d["rates"][i]
+            if ep.x_last is not None:  # heading by the Euler kinematics of the gyros
+                ep.psi += self.dt * (q * math.sin(phi) + r * math.cos(phi)) / math.cos(theta)
+            c, s = math.cos(ep.psi), math.sin(ep.psi)
+            Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            X[i, :3] = Rz @ d["pos_h"][i]
+            X[i, 3], X[i, 4], X[i, 5] = phi, theta, ep.psi
+            X[i, 6:9] = d["R_hb"][i].T @ d["vel_h"][i]
+            X[i, 9:12] = (p, q, r)
+            w_now = Rz @ d["wind_h"][i]
+            if ep.wind is None:
+                ep.wind = w_now
+            else:
+                ep.wind = ep.wind + (self.dt / cfg.wind_tau) * (w_now - ep.wind)
+            if ep.x_last is not None and ep.u_last is not None:
+                # observer: velocity predicted by the nominal model from the last estimate
+                xp = np.zeros((2, 12))
+                v = pred.physical_to_virtual(ep.u_last)
+                m = self.model
+                pred.rollout(ep.x_last, v[None], self.H[:1], self.nsub[:1], ep.wind, ep.dist,
+                             m.P, m._form, m.aero, _limits(m), xp)
+                S_now = _dcm(X[i, 3], X[i, 4], X[i, 5])
+                S_pred = _dcm(xp[1, 3], xp[1, 4], xp[1, 5])
+                e = S_now.T @ X[i, 6:9] - S_pred.T @ xp[1, 6:9]
+                ep.dist = ep.dist + e / cfg.disturbance_tau
+            winds[i] = ep.wind
+            dists[i] = ep.dist
+        return X, winds, dists
+
+
+def _dcm(phi, theta, psi) -> np.ndarray:
+    """NED-to-body rotation ``S`` (3 x 3)."""
+    from airship_gym.dynamics import core
+
+    return np.asarray(core.dcm_ned_to_body(phi, theta, psi)).reshape(3, 3)
