@@ -43,16 +43,27 @@ fins:
   stall_angle:  {value: 25.0,  unit: deg,      tag: E, note: "local incidence where the normal force caps (25-30 deg)"}
   efficiency:   {value: 0.7,   unit: "-",      tag: E, note: "hull interference factor eta_f", range: [0.55, 0.85], why: "hull interference on the fins, +/-21 % (the mismatch suite's +/-20 %)"}
   control_slope: {value: 1.1,  unit: 1/rad,    tag: E, note: "normal-force slope per rad of surface deflection (movable part about 30 % of chord)", range: [1.0, 1.2], why: "movable-surface effectiveness, +/-9 %"}
-  max_deflection: {value: 25.0, unit: deg,     tag: E, note: "deflection limit of each surface"}
+  max_deflection: {value: 25.0, unit: deg,     tag: E, note: "deflection limit of each surface, -max..+max", why: "standard fin servo travel on a small airship's X tail (no AS800 figure is public); the fins' normal force caps at the stall angle anyway"}
 propulsion:
   engine_x:     {value: 0.4,   unit: m,        tag: E, note: "engines on the gondola, body x"}
   engine_y:     {value: 0.65,  unit: m,        tag: E, note: "lateral arm of each engine (starboard +, port -)"}
   engine_z:     {value: 1.3,   unit: m,        tag: E, note: "engines below the CV"}
-  thrust_max:   {value: 25.0,  unit: N,        tag: E, note: "maximum thrust of each engine (thrust is 0..max, not reversible)", range: [22.0, 27.5], why: "thrust per engine at full speed: propeller and battery state, -12/+10 %"}
-  vectoring_min: {value: -90.0, unit: deg,     tag: E, note: "common vectoring angle: 0 forward, +90 up (along -z)"}
-  vectoring_max: {value: 90.0, unit: deg,      tag: E, note: "common vectoring angle upper limit"}
+  thrust_min:   {value: 0.0,   unit: N,        tag: E, note: "least thrust of each engine: 0, the propellers do not reverse", why: "no public source says whether the AS800's propellers reverse; a fixed-pitch propeller on a one-way speed controller does not (a drawn thrust_max scales it with the maximum)"}
+  thrust_max:   {value: 25.0,  unit: N,        tag: E, note: "maximum thrust of each engine (thrust is thrust_min..max)", range: [22.0, 27.5], why: "thrust per engine at full speed: propeller and battery state, -12/+10 %"}
+  vectoring_min: {value: -90.0, unit: deg,     tag: E, note: "common vectoring angle: 0 forward, +90 up (along -z)", why: "a swivel from straight down to straight up, the estimate of the parameter sheet; no AS800 figure is public (a 5 m research blimp vectors +/-100 deg)"}
+  vectoring_max: {value: 90.0, unit: deg,      tag: E, note: "common vectoring angle upper limit", why: "as vectoring_min"}
   tail_x:       {value: -4.5,  unit: m,        tag: E, note: "DC tail motor position, body x (on the hull axis)"}
-  tail_thrust_max: {value: 5.0, unit: N,       tag: E, note: "tail motor lateral thrust, -max..+max (+ pushes to starboard)", range: [4.0, 6.0], why: "tail motor thrust, +/-20 %"}
+  tail_thrust_max: {value: 5.0, unit: N,       tag: E, note: "tail motor lateral thrust, -max..+max (+ pushes to starboard; the DC motor reverses)", range: [4.0, 6.0], why: "tail motor thrust, +/-20 %"}
+# Named alternatives to the actuator limits above, selected by the environments'
+# `actuator_limits` argument (None, the default: the limits above). A variant replaces the
+# limits it lists and keeps the others; `value: -thrust_max` is the airship's own maximum,
+# negated. They are not airship parameters: AirshipParams.with_actuator_limits applies them.
+actuator_limits:
+  reversible:
+    why: "not the AS800: reversible propellers and a wider swivel, to measure what reversal and wider vectoring are worth (a 5 m research blimp vectors +/-100 deg and reverses its tail motor; other blimp platforms reverse their thrusters)"
+    thrust_min:    {value: -thrust_max, unit: N, tag: E, note: "reversible propellers: as much thrust backwards as forwards"}
+    vectoring_min: {value: -120.0, unit: deg, tag: E, note: "swivel 30 deg past straight down (beyond the research blimp's 100 deg)"}
+    vectoring_max: {value: 120.0,  unit: deg, tag: E, note: "swivel 30 deg past straight up"}
 # Actuators as built: first-order lags with rate limits, applied by the environments when
 # `actuators` is on (off for the paper's bare-model analysis). All E: hobby-class brushless
 # propulsion, a geared vectoring servo and standard fin servos of a 9 m airship.

@@ -55,6 +55,7 @@ from .layout import (
     I_TAIL_MAX,
     I_TAIL_X,
     I_TMAX,
+    I_TMIN_RATIO,
     N_FINS,
 )
 
@@ -290,14 +291,16 @@ def F_p(P, u):
     """Propulsion (not given by the paper): two vectored engines and the tail motor.
 
     Engines at ``(x_e, +y_e, z_e)`` (starboard, thrust ``u[0]``) and ``(x_e, -y_e, z_e)`` (port,
-    ``u[1]``), each 0..T_max, tilted together by ``mu = u[2]`` along ``(cos mu, 0, -sin mu)``
-    (0 forward, +90 deg up). More starboard than port thrust yaws the nose to port (negative
+    ``u[1]``), each T_min..T_max (T_min = 0 without reverse; ``T_min = P[I_TMIN_RATIO]
+    T_max``), tilted together by ``mu = u[2]`` along ``(cos mu, 0, -sin mu)`` (0 forward,
+    +90 deg up). More starboard than port thrust yaws the nose to port (negative
     yaw moment). Tail motor: lateral force ``u[6]`` at ``(x_t, 0, 0)``; positive pushes the
     tail to starboard, a negative yaw moment. Commands are saturated at the actuator limits.
     """
     tmax = P[I_TMAX]
-    Ts = _clip(u[0], 0.0, tmax)
-    Tp = _clip(u[1], 0.0, tmax)
+    tmin = P[I_TMIN_RATIO] * tmax
+    Ts = _clip(u[0], tmin, tmax)
+    Tp = _clip(u[1], tmin, tmax)
     mu = _clip(u[2], P[I_MU_MIN], P[I_MU_MAX])
     Tt = _clip(u[6], -P[I_TAIL_MAX], P[I_TAIL_MAX])
     c, s = math.cos(mu), math.sin(mu)

@@ -49,7 +49,11 @@ I_TAIL_MAX = 75
 I_FIN = 76  # per fin: x, y, z, n_y, n_z, mix_e, mix_r, mix_a (8 each)
 FIN_STRIDE = 8
 I_STRIP = I_FIN + N_FINS * FIN_STRIDE  # per station: x_k, c_k (2 each)
-SIZE = I_STRIP + 2 * MAX_STRIPS
+#: Least thrust per engine over the maximum, thrust_min / thrust_max (0: no reverse; -1:
+#: reversible, as much backwards as forwards). A ratio, so that a drawn thrust_max (a gain
+#: on the engines) scales the reverse thrust with it.
+I_TMIN_RATIO = I_STRIP + 2 * MAX_STRIPS
+SIZE = I_TMIN_RATIO + 1
 
 #: Action layout of the model, physical units.
 ACTION_NAMES = ("thrust_starboard", "thrust_port", "vectoring", "elevator", "rudder", "aileron",
@@ -93,6 +97,7 @@ def pack(p: AirshipParams) -> np.ndarray:
     P[I_FIN_DMAX] = p.fin_max_deflection
     P[I_ENG_X], P[I_ENG_Y], P[I_ENG_Z] = p.engine_x, p.engine_y, p.engine_z
     P[I_TMAX] = p.thrust_max
+    P[I_TMIN_RATIO] = p.thrust_min / p.thrust_max
     P[I_MU_MIN], P[I_MU_MAX] = p.vectoring_min, p.vectoring_max
     P[I_TAIL_X], P[I_TAIL_MAX] = p.tail_x, p.tail_thrust_max
     for i, gam in enumerate(p.fin_angles):
@@ -119,8 +124,11 @@ def pack(p: AirshipParams) -> np.ndarray:
 
 
 def action_bounds(p: AirshipParams) -> tuple[np.ndarray, np.ndarray]:
-    """Physical lower and upper bounds of the model's action vector (``ACTION_NAMES`` order)."""
+    """Physical lower and upper bounds of the model's action vector (``ACTION_NAMES`` order):
+    the actuator limits of ``p`` (``thrust_min .. thrust_max`` per engine, the vectoring
+    range, ``+/- fin_max_deflection`` per fin control, ``+/- tail_thrust_max``)."""
     d = p.fin_max_deflection
-    low = np.array([0.0, 0.0, p.vectoring_min, -d, -d, -d, -p.tail_thrust_max])
+    t0 = float(p.thrust_min)
+    low = np.array([t0, t0, p.vectoring_min, -d, -d, -d, -p.tail_thrust_max])
     high = np.array([p.thrust_max, p.thrust_max, p.vectoring_max, d, d, d, p.tail_thrust_max])
     return low, high

@@ -9,23 +9,37 @@ model (:attr:`AirshipModel.action_low`, :attr:`AirshipModel.action_high`). With
     u_i = low_i + s_i**2 (high_i - low_i)      i = 0, 1 (engines: s_i is the speed fraction)
     u_i = low_i + s_i    (high_i - low_i)      otherwise
 
-For the AS800 defaults:
+Reversible engines (a thrust range across zero, ``low_i < 0 < high_i``: the
+``actuator_limits="reversible"`` variant) are commanded by a signed propeller speed
+``a_i`` itself, forward for ``a_i > 0`` and backwards for ``a_i < 0``::
 
-===  ====================  =================  ========================================
-idx  actuator              -1 .. +1           physical command
-===  ====================  =================  ========================================
-0    starboard engine      0 .. 25 N          thrust ``25 s_0**2`` N
-1    port engine           0 .. 25 N          thrust ``25 s_1**2`` N
-2    vectoring angle       -pi/2 .. +pi/2     rad (0 fwd, +pi/2 up)
-3    elevator              -25 .. +25 deg     rad
-4    rudder                -25 .. +25 deg     rad
-5    aileron               -25 .. +25 deg     rad
-6    tail motor thrust     -5 .. +5           N (+ to starboard)
-===  ====================  =================  ========================================
+    u_i = high_i a_i**2     for a_i >= 0
+    u_i = low_i  a_i**2     for a_i <  0           i = 0, 1 (reversible engines)
 
-so ``a = 0`` is half speed (a quarter of the maximum thrust, 6.25 N) on both engines, thrust
-forward, fins neutral, tail motor off; the engines are off at ``a_0 = a_1 = -1``. Values
-outside [-1, 1] are clipped; NaN or inf raise ``ValueError``.
+so ``a = 0`` is zero thrust (the propeller stopped), and the map is continuous and monotonic
+through it, with the same square-law resolution near zero thrust in both directions as the
+one-way map has near its stop. (The one-way formula on a range ``-25 .. 25 N`` would put zero
+thrust at ``a = +0.41`` and give it a slope of 35 N per unit there: no fine resolution where
+station keeping in light wind needs it.) Which map applies is read from the bounds, so the
+AS800's map is unchanged.
+
+For the AS800 defaults, and (last column) for ``actuator_limits="reversible"``:
+
+===  ====================  ==============  ==========================  =====================
+idx  actuator              -1 .. +1        physical command            reversible variant
+===  ====================  ==============  ==========================  =====================
+0    starboard engine      0 .. 25 N       thrust ``25 s_0**2`` N      ``25 a_0 |a_0|`` N
+1    port engine           0 .. 25 N       thrust ``25 s_1**2`` N      ``25 a_1 |a_1|`` N
+2    vectoring angle       -pi/2 .. +pi/2  rad (0 fwd, +pi/2 up)       -2 pi/3 .. +2 pi/3
+3    elevator              -25 .. +25 deg  rad                         same
+4    rudder                -25 .. +25 deg  rad                         same
+5    aileron               -25 .. +25 deg  rad                         same
+6    tail motor thrust     -5 .. +5        N (+ to starboard)          same
+===  ====================  ==============  ==========================  =====================
+
+For the one-way engines ``a = 0`` is half speed (a quarter of the maximum thrust, 6.25 N) on
+both engines, thrust forward, fins neutral, tail motor off; the engines are off at
+``a_0 = a_1 = -1``. Values outside [-1, 1] are clipped; NaN or inf raise ``ValueError``.
 
 Why the square: holding station in 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N. With
 thrust proportional to the command, that is within 2 % of the range of the engines' stop, the
@@ -45,7 +59,8 @@ from ..dynamics.layout import N_ACTIONS, action_bounds
 from ..parameters.airship import AirshipParams
 from ..util.validation import as_finite_array
 
-__all__ = ["SPEED_COMMANDED", "action_to_physical", "default_action_bounds", "physical_to_action"]
+__all__ = ["SPEED_COMMANDED", "action_to_physical", "default_action_bounds", "physical_to_action",
+           "reversible_engines"]
 
 #: Entries commanded by propeller speed (thrust ~ speed squared): the two engines.
 SPEED_COMMANDED = (0, 1)
@@ -79,6 +94,12 @@ def _bounds(low, high):
     return lo, hi
 
 
+def reversible_engines(low) -> bool:
+    """Whether the bounds ``low`` (7,) give reversible engines (a thrust range across zero:
+    the signed speed map)."""
+    return bool(np.asarray(low, dtype=float)[SPEED_COMMANDED[0]] < 0.0)
+
+
 @njit(cache=True, nogil=True)
 def to_physical_into(a, low, high, a_clipped, u):
     """Kernel: clip ``a`` to [-1, 1] into ``a_clipped`` and map it to ``u`` (physical)."""
@@ -86,6 +107,9 @@ def to_physical_into(a, low, high, a_clipped, u):
         ai = a[i]
         ai = -1.0 if ai < -1.0 else (1.0 if ai > 1.0 else ai)
         a_clipped[i] = ai
+        if _SPEED_MASK[i] and low[i] < 0.0:  # reversible: signed speed, 0 = no thrust
+            u[i] = (high[i] if ai >= 0.0 else low[i]) * (ai * ai)
+            continue
         f = (ai + 1.0) * 0.5
         if _SPEED_MASK[i]:
             f = f * f
@@ -111,7 +135,12 @@ def action_to_physical(action, low=None, high=None) -> np.ndarray:
     a = np.clip(as_finite_array(action, "action", N_ACTIONS), -1.0, 1.0)
     f = (a + 1.0) * 0.5
     f[..., SPEED_COMMANDED] **= 2
-    return lo + f * (hi - lo)
+    u = lo + f * (hi - lo)
+    if reversible_engines(lo):  # signed speed: u = high a^2 (a >= 0), low a^2 (a < 0)
+        e = a[..., SPEED_COMMANDED]
+        idx = list(SPEED_COMMANDED)
+        u[..., SPEED_COMMANDED] = np.where(e >= 0.0, hi[idx], lo[idx]) * e * e
+    return u
 
 
 def physical_to_action(u, low=None, high=None, clip: bool = True) -> np.ndarray:
@@ -123,6 +152,9 @@ def physical_to_action(u, low=None, high=None, clip: bool = True) -> np.ndarray:
     range maps by the odd extension of the square root, ``f = -sqrt(-(u - low) / (high -
     low))`` (monotonic, so how far past the bound a controller asks stays visible). Raises
     ``ValueError`` for a wrong shape or NaN/inf.
+
+    Reversible engines (``low < 0``): ``a = sqrt(u / high)`` forward, ``-sqrt(u / low)``
+    backwards (beyond the range, ``|a| > 1`` with ``clip=False``).
     """
     lo, hi = _bounds(low, high)
     u = as_finite_array(u, "u", N_ACTIONS)
@@ -130,4 +162,9 @@ def physical_to_action(u, low=None, high=None, clip: bool = True) -> np.ndarray:
     e = f[..., SPEED_COMMANDED]
     f[..., SPEED_COMMANDED] = np.sign(e) * np.sqrt(np.abs(e))
     a = 2.0 * f - 1.0
+    if reversible_engines(lo):
+        idx = list(SPEED_COMMANDED)
+        t = u[..., SPEED_COMMANDED]
+        a[..., SPEED_COMMANDED] = np.where(t >= 0.0, np.sqrt(np.abs(t) / hi[idx]),
+                                           -np.sqrt(np.abs(t) / -lo[idx]))
     return np.clip(a, -1.0, 1.0) if clip else a

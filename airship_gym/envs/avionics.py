@@ -125,7 +125,9 @@ class ActuatorModel:
                        + [self.tail_tau])
         span = np.asarray(high, dtype=float) - np.asarray(low, dtype=float)
         rate = np.empty(N_ACTIONS)
-        rate[0:2] = 2.0 * self.engine_rate               # speed fraction 0..1 <-> a -1..1
+        # speed fraction 0..1 <-> a -1..1; reversible engines (low < 0): a is the signed
+        # speed fraction itself
+        rate[0:2] = self.engine_rate * (1.0 if float(low[0]) < 0.0 else 2.0)
         rate[2] = 2.0 * math.radians(self.vectoring_rate) / span[2]
         rate[3:6] = 2.0 * math.radians(self.fin_rate) / span[3:6]
         rate[6] = self.tail_rate                         # thrust fraction -1..1 <-> a -1..1

@@ -341,7 +341,7 @@ def step_core(a, E, C, P, R, work, obs):
         wind_of_time(E, wind)
     terms = E[E_TERMS:E_TERMS + N_TERMS]
     total, d = reward_terms_into(x, station, ac, prev, code > 0,
-                                 C[C_REWARD:C_REWARD + N_TERMS + 1], terms)
+                                 C[C_REWARD:C_REWARD + N_TERMS + 1], terms, low[0] < 0.0)
     E[E_REWARD] = total
     E[E_DIST] = d
     for i in range(7):

@@ -18,7 +18,8 @@ term                formula                                                defau
 
 ``f_s = (a_0 + 1) / 2`` and ``f_p = (a_1 + 1) / 2`` are the engines' propeller speeds as
 fractions of the maximum (so ``f_s^2``, ``f_p^2`` are their thrust fractions,
-:mod:`airship_gym.envs.actions`), ``f_t = |a_6|`` the tail motor's thrust fraction;
+:mod:`airship_gym.envs.actions`; with reversible engines, whose command is the signed speed,
+``f_s = |a_0|`` and ``f_p = |a_1|``), ``f_t = |a_6|`` the tail motor's thrust fraction;
 ``(a_i - a_prev,i)^2 / 28`` averages the squared change over the 7 entries, each at most 4.
 ``V = (u, v, w)`` is the CV's inertial velocity (its norm the ground speed, m/s): the
 ``velocity`` term charges speed near the station with the position term's shape (the full
@@ -117,12 +118,13 @@ class RewardWeights:
 
 
 @njit(cache=True, nogil=True)
-def reward_terms_into(x, station, a, a_prev, terminated, w, out):
+def reward_terms_into(x, station, a, a_prev, terminated, w, out, reversible):
     """Kernel: write the terms (:data:`REWARD_TERMS` order) into ``out``; return their sum
     and the distance.
 
     ``x`` state (12,), ``station`` (3,), ``a``/``a_prev`` clipped normalized actions (7,),
-    ``terminated`` bool, ``w`` = ``RewardWeights.vector(radius)`` (``N_TERMS + 1``,).
+    ``terminated`` bool, ``w`` = ``RewardWeights.vector(radius)`` (``N_TERMS + 1``,),
+    ``reversible`` whether the engines are commanded by signed speed (reversible engines).
     """
     dN, dE, dD = x[0] - station[0], x[1] - station[1], x[2] - station[2]
     d = math.sqrt(dN * dN + dE * dE + dD * dD)
@@ -130,8 +132,12 @@ def reward_terms_into(x, station, a, a_prev, terminated, w, out):
     out[0] = w[0] / (1.0 + q)
     out[1] = -w[1] * (x[3] * x[3] + x[4] * x[4])
     out[2] = -w[2] * (x[9] * x[9] + x[10] * x[10] + x[11] * x[11])
-    fs = 0.5 * (a[0] + 1.0)
-    fp = 0.5 * (a[1] + 1.0)
+    if reversible:
+        fs = abs(a[0])
+        fp = abs(a[1])
+    else:
+        fs = 0.5 * (a[0] + 1.0)
+        fp = 0.5 * (a[1] + 1.0)
     ft = a[6]
     out[3] = -w[3] * (fs * fs + fp * fp + ft * ft) / 3.0
     s = 0.0
@@ -147,7 +153,7 @@ def reward_terms_into(x, station, a, a_prev, terminated, w, out):
 
 
 def reward_terms(state, action, prev_action, station=(0.0, 0.0, 0.0), terminated=False,
-                 weights=None, radius=5.0) -> dict[str, float]:
+                 weights=None, radius=5.0, reversible: bool = False) -> dict[str, float]:
     """The named reward terms of one step (they sum to the reward).
 
     Parameters
@@ -164,6 +170,9 @@ def reward_terms(state, action, prev_action, station=(0.0, 0.0, 0.0), terminated
         Term weights; the defaults if omitted.
     radius : float
         Station radius ``R``, m.
+    reversible : bool
+        Reversible engines (signed speed command; ``actuator_limits="reversible"``): the
+        energy term charges ``|a_0|``, ``|a_1|`` as the speed fractions.
     """
     x = as_finite_array(state, "state", 12, allow_batch=False)
     s = as_finite_array(station, "station", 3, allow_batch=False)
@@ -173,6 +182,8 @@ def reward_terms(state, action, prev_action, station=(0.0, 0.0, 0.0), terminated
     if not (math.isfinite(radius) and radius > 0):
         raise ValueError(f"radius must be positive, got {radius!r}")
     out = np.empty(N_TERMS)
+    if not isinstance(reversible, (bool, np.bool_)):
+        raise TypeError(f"reversible must be True or False, got {reversible!r}")
     reward_terms_into(x, s, a, ap, bool(terminated), RewardWeights.coerce(weights).vector(radius),
-                      out)
+                      out, bool(reversible))
     return dict(zip(REWARD_TERMS, out.tolist(), strict=True))

@@ -250,6 +250,11 @@ class EpisodeConfig:
         In [0, 1]: shrinks the parameter ranges about the env's airship, and scales a
         numeric turbulence spec and the gust amplitudes (1: as configured; a curriculum
         raises it from 0, :meth:`StationKeepingEnv.set_uncertainty_scale`).
+    actuator_limits : str or None
+        The env's named actuator-limit variant
+        (:meth:`~airship_gym.parameters.AirshipParams.with_actuator_limits`), applied by
+        :func:`check_options` to the airship of a ``params`` reset option as well; None (the
+        default) leaves every airship's own limits.
     """
 
     wind_max: float = 5.0
@@ -266,6 +271,7 @@ class EpisodeConfig:
     gusts: object = None
     dt: float = CONTROL_PERIOD
     uncertainty_scale: float = 1.0
+    actuator_limits: str | None = None
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -299,6 +305,8 @@ class EpisodeConfig:
             turbulence_from_spec(self.turbulence, (1.0, 0.0, 0.0))  # validates the spec
         if self.randomize and self.parameters is None:
             raise ValueError("randomize=True needs a parameter distribution")
+        if self.actuator_limits is not None:  # validates the name
+            AirshipParams.as800().with_actuator_limits(self.actuator_limits)
 
     @property
     def n_uniforms(self) -> int:
@@ -521,6 +529,8 @@ def check_options(options, config: EpisodeConfig, envelope: Envelope | None = No
             raise ValueError(f"{label('params')} must have {N_FINS} fins and at most "
                              f"{MAX_STRIPS} strips (the compiled model's layout), got "
                              f"{len(params.fin_angles)} and {params.n_strips}")
+        # the env's actuator limits hold for every airship it flies
+        params = params.with_actuator_limits(config.actuator_limits)
         out["params"] = params
         envelope = Envelope.of(params, envelope.max_distance, envelope.max_angle)
     wind = None
@@ -574,7 +584,8 @@ def sample_episode(rng: np.random.Generator, config: EpisodeConfig,
         Station point, NED, m; the initial position is station + offset.
     options : mapping, optional
         ``"wind_ned"`` (3,) replaces the drawn mean wind; ``"initial_state"`` (12,) the drawn
-        state; ``"params"`` (AirshipParams) the airship; ``"turbulence"`` and ``"gusts"`` (the
+        state; ``"params"`` (AirshipParams) the airship (with the config's
+        ``actuator_limits`` applied); ``"turbulence"`` and ``"gusts"`` (the
         env's keyword forms) this episode's turbulence and gust. Validated by
         :func:`check_options` (unless they are its :class:`CheckedOptions`) before anything
         is drawn: other keys, bad values and winds or starts outside the ``envelope`` raise.

@@ -240,6 +240,13 @@ class StationKeepingEnv(gym.Env):
 
     (Angles are commanded in rad; the table shows degrees.)
 
+    With ``actuator_limits="reversible"`` (a named variant of the data file's group
+    ``actuator_limits``; not the AS800: it measures what reversal is worth) the engines
+    reverse, thrust ``25 a |a|`` N from -25 to 25 N (``a = 0`` is zero thrust), and the
+    vectoring angle spans -120 to +120 deg; the other limits are unchanged. The variant holds
+    for every airship the env flies: its own, the drawn ones and a ``params`` reset option's.
+    An unknown name raises ``ValueError`` listing the known ones.
+
     ## Observation Space
 
     ``Box(-high, high, (21,), float32)`` (``(24,)`` with ``integrator=True``, the ``v1``
@@ -403,6 +410,7 @@ class StationKeepingEnv(gym.Env):
     | `observe_actuators` | False         | observe the actuator positions                 |
     | `observe_disturbance` | False       | observe a disturbance observer's estimate      |
     | `privileged_airship` | False        | append the drawn airship (critics; needs `privileged`) |
+    | `actuator_limits`   | None          | None (the airship's own), `"reversible"`       |
     | `render_mode`       | None          | `"rgb_array"` or `"human"`                     |
 
     ``wind_max`` must stay below 90 % of the thrust-equals-drag bound
@@ -448,13 +456,18 @@ class StationKeepingEnv(gym.Env):
                  integrator_zone: float | None = INTEGRATOR_ZONE,
                  privileged: bool = False, calm_trim_only: bool = False,
                  observe_actuators: bool = False, observe_disturbance: bool = False,
-                 privileged_airship: bool = False,
+                 privileged_airship: bool = False, actuator_limits: str | None = None,
                  render_mode: str | None = None) -> None:
         if render_mode is not None:
             check_choice(render_mode, "render_mode", self.metadata["render_modes"])
         if params is not None and not isinstance(params, AirshipParams):
             raise InputTypeError(f"params must be an AirshipParams or None, got "
                                  f"{describe(params)}")
+        if actuator_limits is not None:  # a named variant of the data file's limits
+            params = (params if params is not None else AirshipParams.as800()
+                      ).with_actuator_limits(actuator_limits)
+        #: The named actuator-limit variant the env flies (None: the airship's own limits).
+        self.actuator_limits = actuator_limits
         self.model = AirshipModel(params, formulation)
         self.dt = check_real(dt, "dt", low=0.0, high=MAX_DT, low_open=True)
         self.radius = check_real(radius, "radius", low=0.0, low_open=True)
@@ -526,7 +539,8 @@ class StationKeepingEnv(gym.Env):
             offset_horizontal=offset_horizontal, offset_vertical=offset_vertical,
             drift_probability=drift_probability, randomize=randomize,
             heaviness_range=heaviness_range, a_z_range=a_z_range,
-            parameters=self.parameters, turbulence=turbulence, gusts=gusts, dt=self.dt)
+            parameters=self.parameters, turbulence=turbulence, gusts=gusts, dt=self.dt,
+            actuator_limits=actuator_limits)
         #: What a reset accepts (winds, gusts, turbulence and starts; see the class docstring).
         self.envelope = Envelope.of(self.model.params, self.max_distance, self.max_angle)
         self.config.check_envelope(self.envelope)

@@ -28,7 +28,8 @@ import yaml
 
 from ..util.validation import InputTypeError, check_real, describe, is_real
 
-__all__ = ["AirshipParams", "lamb_factors", "skew"]
+__all__ = ["ACTUATOR_LIMIT_FIELDS", "AirshipParams", "actuator_limit_variants", "lamb_factors",
+           "skew"]
 
 #: A number YAML 1.1 (PyYAML) reads as a string: an exponent without a decimal point, "2e-2".
 _EXPONENT_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
@@ -37,7 +38,14 @@ _EXPONENT_NUMBER = re.compile(r"^[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+$")
 _GROUP_PREFIX = {"fins": "fin_"}
 #: Groups of the data file read by other loaders (the actuator and sensor models of
 #: :mod:`airship_gym.envs.avionics`), not airship parameters.
-NON_PARAMETER_GROUPS = frozenset({"actuators", "sensors"})
+NON_PARAMETER_GROUPS = frozenset({"actuators", "sensors", "actuator_limits"})
+#: The input fields that are actuator limits (what a named variant of the data file's group
+#: ``actuator_limits`` may replace).
+ACTUATOR_LIMIT_FIELDS = ("thrust_min", "thrust_max", "vectoring_min", "vectoring_max",
+                         "fin_max_deflection", "tail_thrust_max")
+#: Input fields a parameter file may leave out, with the value they then take (files written
+#: before the field existed read as before).
+_OPTIONAL_FIELDS = {"thrust_min": 0.0}
 #: Fields given in degrees in the data file, stored in radians.
 _DEGREE_FIELDS = {"fin_angles", "fin_stall_angle", "fin_max_deflection", "vectoring_min",
                   "vectoring_max"}
@@ -81,6 +89,42 @@ def lamb_factors(fineness: float) -> tuple[float, float, float]:
     d = beta0 - alpha0
     kp = e**4 * d / ((2.0 - e**2) * (2.0 * e**2 - (2.0 - e**2) * d))
     return k1, k2, kp
+
+
+_VARIANTS: dict | None = None
+
+
+def actuator_limit_variants() -> dict[str, dict]:
+    """The named actuator-limit variants of the packaged data file (group
+    ``actuator_limits``): name -> ``{"why": str, "limits": {field: value}}``, values in SI
+    units (angles in rad) or the string ``"-thrust_max"`` (the airship's own maximum,
+    negated), and ``"provenance"`` (field -> (unit, tag, note)). Read once."""
+    global _VARIANTS
+    if _VARIANTS is None:
+        text = resources.files("airship_gym").joinpath("data/as800.yaml").read_text()
+        group = _parse_yaml(text, "as800.yaml").get("actuator_limits") or {}
+        out = {}
+        for name, entries in group.items():
+            limits, prov = {}, {}
+            for key, entry in entries.items():
+                if key == "why":
+                    continue
+                field_name = {"max_deflection": "fin_max_deflection"}.get(key, key)
+                if field_name not in ACTUATOR_LIMIT_FIELDS:
+                    raise ValueError(f"as800.yaml: actuator_limits.{name}.{key} is not an "
+                                     f"actuator limit; valid: {list(ACTUATOR_LIMIT_FIELDS)}")
+                value = entry["value"] if isinstance(entry, Mapping) else entry
+                if value != "-thrust_max":
+                    value = _file_value(field_name, value,
+                                        f"as800.yaml: actuator_limits.{name}.{key}")
+                limits[field_name] = value
+                if isinstance(entry, Mapping):
+                    prov[field_name] = (entry.get("unit", ""), entry.get("tag", ""),
+                                        entry.get("note", ""))
+            out[str(name)] = {"why": str(entries.get("why", "")), "limits": limits,
+                              "provenance": prov}
+        _VARIANTS = out
+    return _VARIANTS
 
 
 def skew(a: np.ndarray) -> np.ndarray:
@@ -170,6 +214,9 @@ class AirshipParams:
         Engine position (the two engines at ``(x, +y, z)`` and ``(x, -y, z)``), m.
     thrust_max : float
         Maximum thrust per engine, N.
+    thrust_min : float
+        Least thrust per engine, N (0: the propellers do not reverse; negative: they do, down
+        to this thrust backwards). Must lie below ``thrust_max``.
     vectoring_min, vectoring_max : float
         Common vectoring-angle limits, rad (0 forward, +pi/2 up).
     tail_x, tail_thrust_max : float
@@ -226,6 +273,7 @@ class AirshipParams:
     vectoring_max: float
     tail_x: float
     tail_thrust_max: float
+    thrust_min: float = 0.0
     #: Per-field (unit, tag, note) from the data file; informational only.
     provenance: Mapping = field(default_factory=dict, compare=False, repr=False)
 
@@ -337,6 +385,12 @@ class AirshipParams:
             fail("n_strips", "must be an integer")
         if not self.vectoring_min < self.vectoring_max:
             fail("vectoring_max", "must exceed vectoring_min")
+        if not -math.pi <= self.vectoring_min:
+            fail("vectoring_min", "must be >= -180 deg")
+        if not self.vectoring_max <= math.pi:
+            fail("vectoring_max", "must be <= 180 deg")
+        if not self.thrust_min < self.thrust_max:
+            fail("thrust_min", "must be below thrust_max")
         if self.fin_max_deflection >= math.pi / 2:
             fail("fin_max_deflection", "must be below 90 deg")
 
@@ -415,6 +469,8 @@ class AirshipParams:
                     raise ValueError(f"{label} is empty")
                 where[field_name] = f"{group}.{key}"
                 kwargs[field_name] = _file_value(field_name, value, label)
+        for field_name, default in _OPTIONAL_FIELDS.items():
+            kwargs.setdefault(field_name, default)
         missing = init_names - set(kwargs)
         if missing:
             raise ValueError(f"{source}: missing parameters {sorted(missing)}")
@@ -439,6 +495,42 @@ class AirshipParams:
     def with_heaviness(self, heaviness: float) -> AirshipParams:
         """A copy with ``mass = (1 + heaviness) * m_B`` (0 = neutral buoyancy)."""
         return self.replace(mass=(1.0 + heaviness) * self.rho * self.volume)
+
+    def with_actuator_limits(self, name: str | None) -> AirshipParams:
+        """A copy with the actuator limits of the data file's named variant ``name`` (group
+        ``actuator_limits`` of ``airship_gym/data/as800.yaml``; :func:`actuator_limit_variants`
+        lists them); None returns ``self``. A variant's ``thrust_min: -thrust_max`` is this
+        airship's own maximum, negated. Applying a variant twice gives the same airship.
+
+        Raises
+        ------
+        ValueError
+            For an unknown name (the message lists the known ones).
+        TypeError
+            For a name that is not a str or None.
+        """
+        if name is None:
+            return self
+        variants = actuator_limit_variants()
+        if not isinstance(name, str):
+            raise InputTypeError(f"actuator_limits must be None or one of {sorted(variants)}, "
+                                 f"got {describe(name)}")
+        if name not in variants:
+            raise ValueError(f"actuator_limits must be None or one of {sorted(variants)}, got "
+                             f"{name!r}")
+        variant = variants[name]
+        changes: dict[str, Any] = {}
+        for key, value in variant["limits"].items():
+            changes[key] = -self.thrust_max if value == "-thrust_max" else value
+        suffix = f" ({name} actuator limits)"
+        if not self.name.endswith(suffix):
+            changes["name"] = self.name + suffix
+        changes["provenance"] = {**self.provenance, **variant["provenance"]}
+        return self.replace(**changes)
+
+    def actuator_limits(self) -> dict[str, float]:
+        """The actuator limits (:data:`ACTUATOR_LIMIT_FIELDS`), SI units (N, rad)."""
+        return {k: float(getattr(self, k)) for k in ACTUATOR_LIMIT_FIELDS}
 
     @property
     def heaviness(self) -> float:

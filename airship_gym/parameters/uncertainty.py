@@ -220,6 +220,12 @@ class ParameterDistribution:
         changes = {k: v for k, v in values.items() if k != HEAVINESS}
         if HEAVINESS in values:  # one replace: mass = (1 + heaviness) rho Vol
             changes["mass"] = (1.0 + values[HEAVINESS]) * self.base.rho * self.base.volume
+        if ("thrust_max" in changes and "thrust_min" not in changes
+                and self.base.thrust_min != 0.0):
+            # the drawn thrust is a gain on the engines: reverse thrust scales with it (as
+            # the compiled model's parameter vector holds it: thrust_min / thrust_max)
+            changes["thrust_min"] = (self.base.thrust_min * changes["thrust_max"]
+                                     / self.base.thrust_max)
         return self.base.replace(**changes) if changes else self.base
 
     def _scaled_values(self, z, scale: float) -> dict[str, float]:
