@@ -15,7 +15,15 @@ its horizontal and ``e_v`` its vertical part):
   ``saturated_by_actuator``; ``action_rate``: RMS change of the normalized command from one
   step to the next (over the seven actuators and the steps flown), which shows actuator oscillation
   that barely moves the airship;
-- ``terminated``: whether the episode ended early; ``return``: the sum of rewards.
+- ``terminated``: whether the episode ended early; ``return``: the sum of rewards;
+- ``feasibility``: the trim feasibility of the episode's airship in its mean wind
+  (:attr:`agents.suites.EpisodeSpec.feasibility`: ``"feasible"``, ``"reversible_only"``,
+  ``"infeasible"``, or None when not computed).
+
+:func:`evaluate_policy_on_suite` marks every episode with its feasibility and reports, beside
+the means over all episodes (``summary``, ``by_wind_bin``: their meaning unchanged), the means
+over the cases that have a trim with the env's actuator limits (``feasible``) and the means of
+each class (``by_feasibility``), and lists the cases without a trim (``infeasible_cases``).
 """
 
 from __future__ import annotations
@@ -131,7 +139,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
         if is_late:
             in2_late += live & (d <= 2.0)
             in5_late += live & (d <= 5.0)
-        thrust += live * (u[:, 0] + u[:, 1] + np.abs(u[:, 6])) * dt
+        thrust += live * (np.abs(u[:, 0]) + np.abs(u[:, 1]) + np.abs(u[:, 6])) * dt
         at_bound = np.abs(a) >= 1.0 - 1e-6
         sat_each += live[:, None] * at_bound
         sat_any += live & at_bound.any(axis=1)
@@ -175,7 +183,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
             "saturated_by_actuator": dict(zip(ACTION_NAMES, (sat_each[i] / s).tolist(),
                                               strict=True)),
             "terminated": bool(terminated[i]), "diverged": bool(diverged[i]),
-            "return": float(ret[i]),
+            "return": float(ret[i]), "feasibility": spec.feasibility,
         })
     out: dict[str, Any] = {"episodes": episodes, "dt": dt}
     if record:
@@ -204,17 +212,31 @@ def summarize(episodes: Sequence[dict]) -> dict[str, float]:
 
 def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | None = None,
                              wind_max: float | None = None, progress: bool = True,
-                             envelope: float | None = None) -> dict[str, Any]:
+                             envelope: float | None = None, feasibility: bool = True
+                             ) -> dict[str, Any]:
     """Evaluate ``policy`` on a named suite; returns a JSON-ready report.
 
-    The report holds ``summary`` (means), ``by_wind_bin`` (summary per bin with its edges in
-    m/s and as a fraction of the holdable envelope) and ``episodes``.
+    The report holds ``summary`` (means over all episodes), ``by_wind_bin`` (summary per bin
+    with its edges in m/s and as a fraction of the holdable envelope) and ``episodes``. With
+    ``feasibility`` (default) each episode is marked with its trim feasibility
+    (:func:`agents.suites.with_feasibility`) and the report adds ``feasibility`` (the env's
+    actuator limits and the count of each class), ``feasible`` (``summary`` and
+    ``by_wind_bin`` over the cases with a trim under the env's actuator limits),
+    ``by_feasibility`` (summary per class) and ``infeasible_cases`` (index, airship, wind and
+    class of every case without such a trim).
     """
     env_kwargs = {**observation_kwargs(policy), **dict(env_kwargs or {})}
     wmax = float(wind_max if wind_max is not None else env_kwargs.get("wind_max", 5.0))
     wv = env_kwargs.get("wind_vertical_max")  # else the env's default, as make_suite's
     specs = (make_suite(suite, wind_max=wmax) if wv is None
              else make_suite(suite, wind_max=wmax, wind_vertical_max=float(wv)))
+    limits = env_kwargs.get("actuator_limits")
+    if feasibility:
+        from .suites import with_feasibility
+
+        specs = with_feasibility(specs, env_kwargs.get("params"),
+                                 randomize=bool(env_kwargs.get("randomize", False)),
+                                 progress=progress)
     res = run_episodes(policy, specs, env_kwargs=env_kwargs, progress=progress)
     eps = res["episodes"]
     n_bins = max(s.wind_bin for s in specs) + 1
@@ -235,7 +257,40 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
         names = list(dict.fromkeys(e[field] for e in eps))
         if len(names) > 1:
             report[key] = {n: summarize([e for e in eps if e[field] == n]) for n in names}
+    if feasibility:
+        report.update(_feasibility_report(eps, limits, edges))
     return report
+
+
+def _feasibility_report(eps: Sequence[dict], limits, edges) -> dict[str, Any]:
+    """The feasibility keys of a report (see :func:`evaluate_policy_on_suite`)."""
+    from airship_gym.analysis.feasibility import CLASSES
+
+    from .suites import feasible_under
+
+    ok = [feasible_under(e.get("feasibility"), limits) for e in eps]
+    feas = [e for e, f in zip(eps, ok, strict=True) if f]
+    counts = {c: sum(e.get("feasibility") == c for e in eps) for c in CLASSES}
+    counts["unknown"] = sum(e.get("feasibility") is None for e in eps)
+    by_bin = []
+    for b in range(len(edges) - 1):
+        sel = [e for e in feas if e["wind_bin"] == b]
+        by_bin.append({"bin": b, "wind_low": float(edges[b]), "wind_high": float(edges[b + 1]),
+                       **summarize(sel)})
+    out: dict[str, Any] = {
+        "feasibility": {"actuator_limits": limits, "counts": counts,
+                        "feasible_episodes": len(feas),
+                        "infeasible_episodes": sum(f is False for f in ok)},
+        "feasible": {"summary": summarize(feas), "by_wind_bin": by_bin},
+        "by_feasibility": {c: summarize([e for e in eps if e.get("feasibility") == c])
+                           for c in CLASSES if counts[c]},
+        "infeasible_cases": [{"index": e["index"], "airship": e["airship"],
+                              "condition": e["condition"], "wind_speed": e["wind_speed"],
+                              "wind_bin": e["wind_bin"], "wind_ned": e["wind_ned"],
+                              "feasibility": e["feasibility"]}
+                             for e, f in zip(eps, ok, strict=True) if f is False],
+    }
+    return out
 
 
 def _envelope(env_kwargs: dict) -> float:
@@ -280,14 +335,49 @@ def markdown_comparison(reports: Sequence[dict]) -> str:
     for k, label in METRICS.items():
         lines.append(f"| {label} | " + " | ".join(_fmt(r["summary"].get(k)) for r in reports)
                      + " |")
-    lines += ["", "Per wind bin: TWR5 after 30 s / RMS horizontal error (m)", "",
+    feas = reports[0].get("feasibility")
+    if feas is not None:
+        c = feas["counts"]
+        limits = feas.get("actuator_limits") or "the airship's own"
+        lines += ["", f"Trim feasibility (actuator limits: {limits}): {c.get('feasible', 0)} "
+                  f"feasible, {c.get('reversible_only', 0)} feasible only with reversible "
+                  f"actuators, {c.get('infeasible', 0)} infeasible"
+                  + (f", {c['unknown']} unknown" if c.get("unknown") else "")
+                  + f"; scored over the {feas['feasible_episodes']} cases with a trim:", "",
+                  "| metric (cases with a trim) | " + " | ".join(names) + " |",
+                  "|---|" + "---:|" * len(names)]
+        for k, label in METRICS.items():
+            lines.append(f"| {label} | " + " | ".join(
+                _fmt(r.get("feasible", {}).get("summary", {}).get(k)) for r in reports) + " |")
+        classes = list(reports[0].get("by_feasibility", {}))
+        if len(classes) > 1:
+            lines += ["", "Per feasibility class: TWR5 after 30 s / RMS horizontal error after "
+                      "30 s (m) / termination rate (episodes)", "",
+                      "| class | " + " | ".join(names) + " |", "|---|" + "---:|" * len(names)]
+            for cl in classes:
+                cells = []
+                for r in reports:
+                    s = r.get("by_feasibility", {}).get(cl, {})
+                    cells.append(f"{_fmt(s.get('twr5_after30'))} / "
+                                 f"{_fmt(s.get('rms_horizontal_after30'))} / "
+                                 f"{_fmt(s.get('termination_rate'))} ({s.get('episodes', 0)})")
+                lines.append(f"| {cl} | " + " | ".join(cells) + " |")
+    with_feas = feas is not None
+    lines += ["", "Per wind bin: TWR5 after 30 s / RMS horizontal error (m)"
+              + (", all cases; then over the cases with a trim" if with_feas else ""), "",
               "| wind (m/s) | fraction of envelope | " + " | ".join(names) + " |",
               "|---|---|" + "---:|" * len(names)]
     for b, row in enumerate(reports[0]["by_wind_bin"]):
         cells = []
         for r in reports:
             s = r["by_wind_bin"][b]
-            cells.append(f"{_fmt(s.get('twr5_after30'))} / {_fmt(s.get('rms_horizontal'))}")
+            cell = f"{_fmt(s.get('twr5_after30'))} / {_fmt(s.get('rms_horizontal'))}"
+            fb = r.get("feasible", {}).get("by_wind_bin")
+            if with_feas and fb:
+                f = fb[b]
+                cell += (f"; {_fmt(f.get('twr5_after30'))} / {_fmt(f.get('rms_horizontal'))}"
+                         f" ({f.get('episodes', 0)})")
+            cells.append(cell)
         f0, f1 = row["fraction_of_envelope"]
         lines.append(f"| {row['wind_low']:.1f}-{row['wind_high']:.1f} | {f0:.2f}-{f1:.2f} | "
                      + " | ".join(cells) + " |")
@@ -305,4 +395,12 @@ def markdown_comparison(reports: Sequence[dict]) -> str:
                              f"{_fmt(s.get('rms_horizontal_after30'))} / "
                              f"{_fmt(s.get('termination_rate'))}")
             lines.append(f"| {n} | " + " | ".join(cells) + " |")
+    bad = reports[0].get("infeasible_cases")
+    if bad:
+        lines += ["", f"Cases without a trim ({len(bad)}; not in the feasible scores):", "",
+                  "| episode | airship | condition | wind (m/s) | class |",
+                  "|---:|---|---|---:|---|"]
+        for c in bad:
+            lines.append(f"| {c['index']} | {c['airship']} | {c['condition']} | "
+                         f"{c['wind_speed']:.2f} | {c['feasibility']} |")
     return "\n".join(lines) + "\n"

@@ -11,6 +11,12 @@ ask for robustness:
   episode's mean wind, and the same again with a 1-cosine gust each (amplitude 0.5-2 m/s,
   rise 2-10 s, from 30-80 s, held 5-30 s, drawn from the suite's seed); 200 episodes.
 
+Each episode can be marked with the trim feasibility of its airship in its mean wind
+(:func:`with_feasibility`, :func:`airship_gym.analysis.feasibility.classify`):
+``"feasible"`` (a station-keeping trim within the airship's actuator limits),
+``"reversible_only"`` (only with the ``"reversible"`` actuator-limit variant) or
+``"infeasible"``; the evaluation reports score the feasible cases apart.
+
 A suite is a list of :class:`EpisodeSpec`: the reset seed (initial offset, heading, drift) and
 the wind, drawn once from the suite's own seed so that every agent meets exactly the same
 episodes. Wind speeds are stratified: the range ``[0, wind_max]`` is split into ``n_bins``
@@ -25,7 +31,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["SUITES", "EpisodeSpec", "make_suite", "mismatch_airships", "wind_bins"]
+__all__ = ["SUITES", "EpisodeSpec", "feasible_under", "make_suite", "mismatch_airships",
+           "wind_bins", "with_feasibility"]
 
 #: name -> (episodes, wind bins, suite seed); ``mismatch`` and ``turbulence`` are built on
 #: ``small``.
@@ -54,6 +61,49 @@ class EpisodeSpec:
     gust: object = None
     #: Condition label of ``turbulence`` (``"turbulence"`` or ``"turbulence+gust"``).
     condition: str = "calm"
+    #: Trim feasibility of the airship in the mean wind (:func:`with_feasibility`):
+    #: ``"feasible"``, ``"reversible_only"``, ``"infeasible"``, or None (not computed, or
+    #: unknown: an airship drawn by the env).
+    feasibility: str | None = None
+
+
+def feasible_under(feasibility: str | None, actuator_limits: str | None = None) -> bool | None:
+    """Whether a case of class ``feasibility`` has a trim with the env's ``actuator_limits``
+    (None: the airship's own; ``"reversible"``: the variant); None if the class is."""
+    if feasibility is None:
+        return None
+    if actuator_limits is None:
+        return feasibility == "feasible"
+    if actuator_limits == "reversible":
+        return feasibility in ("feasible", "reversible_only")
+    raise ValueError(f"actuator_limits must be None or 'reversible' to judge feasibility, got "
+                     f"{actuator_limits!r}")
+
+
+def with_feasibility(specs, params=None, randomize: bool = False, progress: bool = False
+                     ) -> list[EpisodeSpec]:
+    """``specs`` with :attr:`EpisodeSpec.feasibility` set from the episode's airship
+    (``spec.params``, else ``params``, else the AS800) and its mean wind
+    (:func:`airship_gym.analysis.feasibility.classify`, cached per airship and wind).
+    With ``randomize`` (the env draws the airship) episodes without ``spec.params`` stay
+    None."""
+    from airship_gym import AirshipParams
+    from airship_gym.analysis.feasibility import classify
+
+    base = params if params is not None else AirshipParams.as800()
+    it = specs
+    if progress:
+        from tqdm.auto import tqdm
+
+        it = tqdm(specs, desc="trim feasibility", unit="case", leave=False)
+    out = []
+    for s in it:
+        if s.params is None and randomize:
+            out.append(replace(s, feasibility=None))
+            continue
+        p = s.params if s.params is not None else base
+        out.append(replace(s, feasibility=classify(p, s.wind_ned)))
+    return out
 
 
 def wind_bins(wind_max: float, n_bins: int) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 - :mod:`.trim`: equilibria (hover drifting with the wind, straight flight at an airspeed,
   station keeping) and the station-keeping envelope;
+- :mod:`.feasibility`: whether a station-keeping trim exists within the actuator limits, and
+  by how much it misses;
 - :mod:`.linearize`: ``A``, ``B`` by central differences of the model's own right-hand side,
   and the longitudinal / lateral subsystems of Eqs. 30-31;
 - :mod:`.modes`: poles with natural frequency, damping ratio and a name from the eigenvector;
@@ -12,6 +14,7 @@
 This package depends on the dynamics only (no gymnasium, no plotting at import).
 """
 
+from .feasibility import Feasibility, trim_feasibility
 from .hover_analytic import (
     HOVER_COUPLED_STATES,
     hover_coupled,
@@ -49,12 +52,14 @@ from .trim import (
 )
 
 __all__ = [
-    "CASES", "HOVER_COUPLED_STATES", "LATERAL_INDEX", "LATERAL_STATES", "LONGITUDINAL_INDEX",
+    "CASES", "Feasibility", "HOVER_COUPLED_STATES", "LATERAL_INDEX", "LATERAL_STATES",
+    "LONGITUDINAL_INDEX",
     "LONGITUDINAL_STATES", "Locus", "Mode", "TrimResult", "controllable_rank", "coupling",
     "envelope_trim",
     "hover_coupled", "hover_inverse_approx", "hover_lateral_approx", "hover_lateral_exact",
     "hover_longitudinal_approx", "hover_longitudinal_exact", "hover_mass_matrices",
     "hover_pendulum_frequencies", "lateral", "linearize", "longitudinal", "max_holdable_wind",
     "mode_table", "modes", "pitch_polynomial_eq55", "poles", "roll_polynomial_eq56", "sweep",
-    "trim_hover", "trim_level_flight", "trim_station_keeping", "wind_from_relative_direction",
+    "trim_feasibility", "trim_hover", "trim_level_flight", "trim_station_keeping",
+    "wind_from_relative_direction",
 ]

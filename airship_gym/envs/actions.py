@@ -139,7 +139,7 @@ def action_to_physical(action, low=None, high=None) -> np.ndarray:
     if reversible_engines(lo):  # signed speed: u = high a^2 (a >= 0), low a^2 (a < 0)
         e = a[..., SPEED_COMMANDED]
         idx = list(SPEED_COMMANDED)
-        u[..., SPEED_COMMANDED] = np.where(e >= 0.0, hi[idx], lo[idx]) * e * e
+        u[..., SPEED_COMMANDED] = np.where(e >= 0.0, hi[idx], lo[idx]) * (e * e)
     return u
 
 
