@@ -181,3 +181,21 @@ def test_reports_score_the_feasible_cases_and_list_the_others():
     old = {k: v for k, v in report.items() if k not in rep}  # a results file from before
     md_old = markdown_comparison([old])
     assert "feasib" not in md_old and "| TWR5 after 30 s | 0.500 |" in md_old
+
+
+def test_a_trim_the_level_starts_miss_is_found_and_is_an_equilibrium():
+    """A heavy airship with the CG forward in a 3.8 m/s headwind: its trim lies on a nose-up
+    branch (pitch above 30 deg) that the level starts miss; the one found nulls all twelve
+    derivatives with every actuator inside its limits."""
+    from airship_gym import AirshipModel
+
+    p = P0.replace(a_x=-0.05).with_heaviness(0.08)
+    wind = (-3.8, 0.0, 0.0)
+    f = trim_feasibility(p, wind, alone=False)
+    assert f.feasible
+    t = f.trim
+    np.testing.assert_allclose(AirshipModel(p).derivatives(t.state, t.action, wind), 0.0,
+                               atol=1e-9)
+    lo, hi = AirshipModel(p).action_low, AirshipModel(p).action_high
+    assert np.all(t.action >= lo - 1e-12) and np.all(t.action <= hi + 1e-12)
+    assert math.degrees(t.state[4]) > 30.0

@@ -4,8 +4,11 @@ if not, by how much does it miss?
 A station-keeping case is an airship (:class:`~airship_gym.parameters.AirshipParams`) in a
 mean wind. It is *feasible* when the station-keeping trim of :mod:`.trim` (zero ground
 velocity at the station, nose into the horizontal wind, roll and pitch within 45 deg) exists
-with every actuator inside its limits. Where it does not, :func:`trim_feasibility` reports
-what the trim needs beyond the limits, two ways:
+with every actuator inside its limits: its solver from its own starts, then (where those find
+none) from pitched starts and by continuation in wind speed, up from calm air and down from a
+wind 2 m/s stronger (a heavy airship has nose-up trim branches that level starts miss).
+Where it does not, :func:`trim_feasibility` reports what the trim needs beyond the limits,
+two ways:
 
 - ``excess``: the trim with every actuator limit widened (thrust to 4 times its maximum both
   ways, vectoring all round, fins to 60 deg, tail motor to 4 times its thrust) that goes
@@ -44,7 +47,7 @@ from ..dynamics.model import AirshipModel
 from ..parameters.airship import ACTUATOR_LIMIT_FIELDS, AirshipParams
 from ..util.validation import InputTypeError, as_finite_array, describe
 from . import trim as _trim
-from .trim import TrimResult, trim_station_keeping
+from .trim import TrimResult
 
 __all__ = ["CLASSES", "FEASIBLE", "GROUPS", "INFEASIBLE", "REVERSIBLE_ONLY", "Feasibility",
            "classify", "relaxed_limits", "trim_feasibility"]
@@ -62,6 +65,11 @@ RELAX_FACTOR = 4.0
 RELAXED_FIN = math.radians(60.0)
 #: A case is feasible when every scaled excess is below this.
 EXCESS_TOL = 1e-6
+#: Pitch attitudes (rad) of the further starts of a trim the level starts do not find.
+_PITCH_STARTS = (-0.7, -0.35, 0.35, 0.7)
+#: Largest step (m/s) and the head start above the wind (m/s) of the continuation in speed.
+_SPEED_STEP = 0.1
+_SPEED_ABOVE = 2.0
 #: Effort weight in the least-excess objective (makes the redundant actuators unique).
 _EFFORT_WEIGHT = 1e-6
 
@@ -219,6 +227,51 @@ def _least_excess(p: AirshipParams, wind: np.ndarray, groups, starts) -> TrimRes
                          {"least_excess_over": list(groups), "relative_direction_deg": 0.0})
 
 
+def _station_trim(model: AirshipModel, wind: np.ndarray) -> TrimResult | None:
+    """:func:`~.trim.trim_station_keeping` nose into the wind (its solver and starts), or
+    None where it finds no trim (without the envelope search its error message runs)."""
+    psi = math.atan2(-wind[1], -wind[0]) if math.hypot(wind[0], wind[1]) > 0 else 0.0
+    prob = _trim._station_problem(model, wind, psi, np.zeros(3))
+    y, notes = _trim._solve(prob, [prob.guess(), np.zeros(prob.n_att + 7)])
+    if y is None:  # more starts: the guess pitched (a heavy airship has nose-up trim
+        starts = []  # branches up to the 45 deg attitude limit that level starts miss)
+        for theta in _PITCH_STARTS:
+            y0 = prob.guess()
+            y0[1] = theta
+            starts.append(y0)
+        y, more = _trim._solve(prob, starts)
+        notes += "; pitched starts: " + more
+    if y is None:  # continuation in wind speed, up from calm air and down from a stronger wind
+        y = _speed_continuation(model, wind, psi)
+        notes += "; continuation in wind speed: " + ("converged" if y is not None else "failed")
+    if y is None:
+        return None
+    return _trim._result(prob, y, "station_keeping", True,
+                         {"solver": notes, "relative_direction_deg": 0.0})
+
+
+def _speed_continuation(model: AirshipModel, wind: np.ndarray, psi: float):
+    """The trim of ``wind`` reached by steps of at most :data:`_SPEED_STEP` in horizontal
+    wind speed from calm air, or down from :data:`_SPEED_ABOVE` m/s more (the same direction
+    and vertical wind); None if neither path gets there."""
+    speed = math.hypot(wind[0], wind[1])
+    unit = np.array([math.cos(psi + math.pi), math.sin(psi + math.pi), 0.0])  # nose into it
+    for a, b in ((0.0, speed), (speed + _SPEED_ABOVE, speed)):
+        n = max(1, int(math.ceil(abs(b - a) / _SPEED_STEP)))
+        y = None
+        for U in np.linspace(a, b, n + 1):
+            w = unit * U
+            w[2] = wind[2]
+            prob = _trim._station_problem(model, np.ascontiguousarray(w), psi, np.zeros(3))
+            starts = [y] if y is not None else [prob.guess(), np.zeros(prob.n_att + 7)]
+            y, _ = _trim._solve(prob, starts)
+            if y is None:
+                break
+        if y is not None:
+            return y
+    return None
+
+
 def _z(tr: TrimResult) -> np.ndarray:
     return np.concatenate([tr.state[3:5], tr.action])
 
@@ -264,20 +317,15 @@ def _feasibility_cached(p: AirshipParams, wind: tuple, name, alone: bool) -> Fea
     w = np.array(wind)
     lim = {**p.actuator_limits(), "name": name}
     zeros = {k: 0.0 for k in ACTUATOR_LIMIT_FIELDS}
-    try:
-        tr = trim_station_keeping(AirshipModel(p), w)
-    except ValueError:
-        tr = None
+    tr = _station_trim(AirshipModel(p), w)
     if tr is not None:
         return Feasibility(True, wind, lim, tr, tr, {**zeros, "scaled": 0.0},
                            {g: {k: 0.0 for k in GROUPS[g]} for g in GROUPS})
     # starts: the least-effort trim with every limit widened, and its mirror image
     starts = []
-    try:
-        z = _z(trim_station_keeping(AirshipModel(relaxed_limits(p)), w))
-        starts = [z, _mirror(z)]
-    except ValueError:
-        pass
+    wide = _station_trim(AirshipModel(relaxed_limits(p)), w)
+    if wide is not None:
+        starts = [_z(wide), _mirror(_z(wide))]
     per_group, group_trims = {}, []
     if alone:
         for g, keys in GROUPS.items():
