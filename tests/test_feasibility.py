@@ -199,3 +199,17 @@ def test_a_trim_the_level_starts_miss_is_found_and_is_an_equilibrium():
     lo, hi = AirshipModel(p).action_low, AirshipModel(p).action_high
     assert np.all(t.action >= lo - 1e-12) and np.all(t.action <= hi + 1e-12)
     assert math.degrees(t.state[4]) > 30.0
+
+
+def test_the_map_script_classifies_its_cells():
+    """The light airship with the CG forward: no trim in calm air within the AS800's limits
+    (reversible only), one in a 2 m/s headwind (the test above)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "feasibility.py"
+    spec = importlib.util.spec_from_file_location("feasibility_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    m = mod.feasibility_map(np.array([0.0, 2.0]), np.array([-0.1, 0.0]), -0.05, progress=False)
+    assert m.tolist() == [[1, 0], [0, 0]]
