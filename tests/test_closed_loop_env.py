@@ -98,3 +98,29 @@ def test_lqi_through_the_actuators_removes_the_offset_on_a_heavy_airship():
     c = rep["cases"][0]["policy"]
     assert c["offset"] < 1e-4
     assert len(c["poles"]) == 12 + 7 + 7 + 3
+
+
+@pytest.mark.parametrize("option, value, n_plant", [
+    ("integrator", True, 12 + 3), ("actuators", True, 12 + 7), ("command_delay", True, 12 + 7),
+    ("observe_actuators", True, 12 + 7), ("observe_disturbance", True, 12 + 6)])
+def test_each_env_state_alone_gets_the_env_loop(trim, option, value, n_plant):
+    """Each option of :data:`agents.env_loop.LOOP_KWARGS` alone (the integrator of a ``v1``
+    env without actuators or delay among them) gives the env's loop with its states, not the
+    memoryless plain loop; so does the check's default loop of a policy trained with it."""
+    from agents.env_loop import LOOP_KWARGS, loop_kwargs
+
+    assert option in LOOP_KWARGS
+    kw = {option: value, "turbulence": 1.0, "sensor_noise": True}
+    assert loop_kwargs(kw) == {option: value}
+    cls = env_loop_class(kw)
+    assert cls is not ClosedLoop
+    model, tr = trim
+    pol = _constant(tr, model)
+    loop = cls(pol, model, WIND)
+    assert loop.n_plant == n_plant and loop.n == n_plant + 7  # + the previous action
+    if option == "integrator":
+        assert loop.state_groups()[12:15] == ["integrator"] * 3
+        pol.env_kwargs = {"integrator": True}
+        rep = check_policy(pol, [WindCase(3.0, "headwind", tuple(WIND))], model=model,
+                           settle_seconds=1.0)
+        assert len(rep["cases"][0]["policy"]["poles"]) == 12 + 3 + 7

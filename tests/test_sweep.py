@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import signal
 import threading
 import time
@@ -251,6 +252,29 @@ def test_report_from_files_alone(tmp_path):
     assert [(c["iqm"], c["mean"]) for c in other["configurations"]] != intervals
 
 
+def test_the_pass_fraction_counts_the_checked_seeds_of_its_own_configuration(tmp_path):
+    """A configuration of four seeds, three checked (two pass) and one without a check, beside
+    another of two checked seeds that all pass: 2 of 3 (not of 4, nor of the six checked
+    trials), and 2 of 2."""
+    for i, ok in enumerate((True, True, False, None)):
+        _fake_trial(tmp_path, f"a{i}", i + 1, {"gamma": 0.99}, [0.5] * 5, bool(ok))
+        if ok is None:  # this seed's closed-loop check was off
+            f = tmp_path / "tune" / f"a{i}" / "run" / "results.json"
+            r = json.loads(f.read_text())
+            r["closed_loop"] = None
+            f.write_text(json.dumps(r))
+    for i in range(2):
+        _fake_trial(tmp_path, f"b{i}", i + 1, {"gamma": 0.9}, [0.4] * 5, True)
+    by = {c["name"]: c for c in agg.write_report(tmp_path, reps=100)["configurations"]}
+    a, b = by["gamma=0.99"], by["gamma=0.9"]
+    assert (a["runs"], a["closed_loop_checked"], a["closed_loop_passed"]) == (4, 3, 2)
+    assert a["closed_loop_pass_fraction"] == 2 / 3
+    assert (b["closed_loop_checked"], b["closed_loop_passed"]) == (2, 2)
+    assert b["closed_loop_pass_fraction"] == 1.0
+    md = agg.markdown(agg.aggregate(agg.load_trials(tmp_path)[0], reps=100))
+    assert "| gamma=0.99 | 4 |" in md and "| 2/3 (0.67) |" in md and "| 2/2 (1.00) |" in md
+
+
 # ----------------------------------------------------------------------------- validation
 @pytest.mark.parametrize("changes, match", [
     ({"epochs": 3}, "unknown key 'epochs'"),
@@ -283,6 +307,22 @@ def test_bad_sweep_files_refused_before_any_trial(tmp_path, changes, match):
         run_sweep(tiny(**changes), tmp_path / "out")
     assert not (tmp_path / "out").exists()  # nothing written, no Ray started
     assert not ray.is_initialized()
+
+
+@pytest.mark.parametrize("changes, key", [
+    ({"timesteps": 0}, "timesteps"), ({"num_samples": 0}, "num_samples"),
+    ({"checkpoint_every": 0}, "checkpoint_every"), ({"max_concurrent": 0}, "max_concurrent"),
+    ({"scheduler": {"name": "asha", "grace_period": 0}}, "scheduler.grace_period"),
+    ({"timesteps": "0"}, "timesteps"), ({"checkpoint_every": 0.0}, "checkpoint_every")])
+def test_a_zero_count_is_refused_where_the_count_must_be_positive(changes, key):
+    """A count of trials, timesteps or checkpoints must be > 0 (0 as a number, a float or a
+    string); ``max_failures`` may be 0 (no retry) and ``eval_every`` 0 (no evaluation
+    during training: read as null)."""
+    with pytest.raises(ValueError, match=rf"{re.escape(key)} is .*allowed: a whole number > 0"):
+        load_sweep(tiny(**changes))
+    spec = load_sweep(tiny(max_failures=0, eval_every=0))
+    assert (spec.max_failures, spec.eval_every) == (0, None)
+    assert load_sweep(tiny(num_samples=1, max_concurrent=1)).max_concurrent == 1
 
 
 def test_sweep_file_reads_as_the_block(tmp_path):

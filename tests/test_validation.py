@@ -843,3 +843,32 @@ def test_describe_shortens_a_value_past_its_limit_and_names_its_type():
     assert describe([1, 2, 3], limit=6) == "[1,... (list)"
     assert describe(np.array([1.0, 2.0])) == "array([1., 2.], dtype=float64)"
     assert describe("a\nb") == "'a\\nb' (str)"
+
+
+@pytest.mark.parametrize("name, low, high", [
+    ("heaviness", 0.05, -0.05), ("J_x", 50.0, 32.0), ("a_z", 0.7, 0.7 - 1e-9)])
+def test_a_reversed_parameter_range_is_refused_on_every_path(tmp_path, name, low, high):
+    """``low > high`` (even by 1e-9) is refused by the distribution itself, by
+    :meth:`with_ranges`, from a parameter file and through the env, each naming the range;
+    ``low == high`` is a fixed value: every draw is that value."""
+    import yaml
+
+    from airship_gym.parameters.uncertainty import ParameterDistribution
+
+    with pytest.raises(ValueError, match=rf"ranges\['{name}'\] must be finite with low <= high"):
+        ParameterDistribution({name: (low, high)})
+    with pytest.raises(ValueError, match=rf"ranges\['{name}'\] must be finite with low <= high"):
+        ParameterDistribution.from_file().with_ranges(**{name: (low, high)})
+    with pytest.raises(ValueError, match=rf"parameter_ranges\['{name}'\] must have low <= high"):
+        StationKeepingEnv(randomize=True, parameter_ranges={name: (low, high)})
+    data = yaml.safe_load((Path(airship_gym.__file__).parent / "data" / "as800.yaml").read_text())
+    key = "mass" if name == "heaviness" else name  # the file's mass range is the heaviness's
+    (group,) = [g for g, v in data.items() if isinstance(v, dict) and "range" in v.get(key, {})]
+    data[group][key]["range"] = [low, high]
+    path = tmp_path / "reversed.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="low <= high"):
+        ParameterDistribution.from_file(path)
+    fixed = ParameterDistribution({name: (low, low)})
+    for z in (0.0, 0.5, 0.999):
+        assert fixed.values(np.array([z]))[name] == low
