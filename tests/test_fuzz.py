@@ -112,7 +112,7 @@ def test_a_flag_that_is_not_a_bool_is_refused_naming_it(name, value):
 @given(name=st.sampled_from(sorted(NUMERIC)), value=st.floats(-1e6, 1e6))
 def test_a_numeric_argument_out_of_range_is_refused_naming_it(name, value):
     inside = {"wind_max": 0 <= value <= WIND_H, "wind_vertical_max": 0 <= value <= WIND_V,
-              "dt": 0 < value <= 5000, "radius": 0 < value < MAX_DISTANCE,
+              "dt": 1e-6 <= value <= 5000, "radius": 0 < value < MAX_DISTANCE,
               "max_angle_deg": 0 < value < 90, "drift_probability": 0 <= value <= 1,
               "offset_horizontal": 0 <= value and math.hypot(value, 3.0) < MAX_DISTANCE,
               "offset_vertical": 0 <= value and math.hypot(10.0, value) < MAX_DISTANCE}[name]

@@ -234,7 +234,7 @@ def test_env_flags_are_strict_booleans(name, value):
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
-    ({"dt": "0.1"}, TypeError, r"dt must be a finite real number in \(0, 5000\], got '0.1'"),
+    ({"dt": "0.1"}, TypeError, r"dt must be a finite real number in \[1e-06, 5000\], got '0.1'"),
     ({"dt": True}, TypeError, "dt"), ({"dt": 1e7}, ValueError, "5000"),
     ({"radius": 0.5 + 0j}, TypeError, "radius"), ({"max_angle_deg": b"1"}, TypeError, "max_ang"),
     ({"wind_max": True}, TypeError, "wind_max"),

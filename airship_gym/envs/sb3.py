@@ -14,7 +14,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from ..util.validation import InputTypeError, describe
+from ..util.validation import InputTypeError, check_seed, describe
+from .sampling import OPTION_KEYS
 from .vector import PER_ENV_ATTRS, StationKeepingVectorEnv
 
 __all__ = ["DEFAULT_INFO_KEYS", "StationKeepingSB3VecEnv", "make_sb3_vec_env"]
@@ -99,6 +100,19 @@ class StationKeepingSB3VecEnv(VecEnv):
         self._reset_options()
         return self.venv._obs.copy()
 
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """Seeds for the next :meth:`reset`: ``seed + i`` for airship ``i`` (a random base if
+        None), as SB3's ``VecEnv.seed``.
+
+        Raises
+        ------
+        TypeError, ValueError
+            For a seed that is not None or an int >= 0 (checked before the seeds change).
+        """
+        if seed is not None:
+            check_seed(seed)
+        return super().seed(seed if seed is None else int(seed))
+
     def set_options(self, options: list[dict] | dict | None = None) -> None:
         """Options for the next :meth:`reset`: one mapping for every airship, or a list of
         ``num_envs`` mappings (or None), one per airship.
@@ -132,6 +146,12 @@ class StationKeepingSB3VecEnv(VecEnv):
             raise InputTypeError(f"options must be None, a mapping, or a list of {n} mappings "
                                  f"(one per sub-environment), got {describe(options)}")
         for i, row in enumerate(rows):
+            if "reset_mask" in row:
+                where = "options" if isinstance(options, dict) else f"options[{i}]"
+                raise ValueError(f"{where}['reset_mask'] is not an option here: SB3 resets "
+                                 "every airship at once; valid: "
+                                 f"{list(OPTION_KEYS)} (the vector env's own reset takes a "
+                                 "reset_mask)")
             if row:
                 mask = np.zeros(n, dtype=bool)
                 mask[i] = True
@@ -176,11 +196,9 @@ class StationKeepingSB3VecEnv(VecEnv):
 
     # ------------------------------------------------------------------ attributes
     def _indices(self, indices: VecEnvIndices) -> list[int]:
-        if indices is None:
-            return list(range(self.num_envs))
-        if isinstance(indices, (int, np.integer)):
-            return [int(indices)]
-        return [int(i) for i in indices]
+        """None, an int or ints in ``[-N, N)`` (as SB3's ``DummyVecEnv`` indexes its list);
+        others raise ``TypeError`` or ``ValueError`` naming ``indices``."""
+        return self.venv.check_indices(indices)
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
         idx = self._indices(indices)

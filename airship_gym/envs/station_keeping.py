@@ -196,6 +196,9 @@ def observation_layout(integrator: bool = False, observe_actuators: bool = False
 #: Largest control period, s: the compiled step splits it into RK4 substeps of at most
 #: 0.05 s, at most :data:`airship_gym.simulation.simulator.MAX_SUBSTEPS` of them.
 MAX_DT = MAX_SUBSTEPS * 0.05
+#: Smallest control period, s (a microsecond): the env divides by ``dt`` (actuator rates, the
+#: disturbance observer, ``render_fps = 1 / dt``), which a subnormal period overflows.
+MIN_DT = 1e-6
 
 
 class StationKeepingEnv(gym.Env):
@@ -379,7 +382,7 @@ class StationKeepingEnv(gym.Env):
     | `wind_max`          | 5.0           | largest horizontal wind, m/s (see below)       |
     | `wind_distribution` | `"speed"`     | uniform `"speed"`, or uniform wind `"disc"`    |
     | `wind_vertical_max` | 0.5           | largest vertical wind, m/s                     |
-    | `dt`                | 0.1           | control period, s                              |
+    | `dt`                | 0.1           | control period, s (1e-6 to 5000)               |
     | `radius`            | 5.0           | station radius (success, reward scale), m      |
     | `max_distance`      | 100.0         | termination distance, m (see Episode End)      |
     | `max_angle_deg`     | 60.0          | termination roll/pitch, deg                    |
@@ -456,7 +459,7 @@ class StationKeepingEnv(gym.Env):
             raise InputTypeError(f"params must be an AirshipParams or None, got "
                                  f"{describe(params)}")
         self.model = AirshipModel(params, formulation)
-        self.dt = check_real(dt, "dt", low=0.0, high=MAX_DT, low_open=True)
+        self.dt = check_real(dt, "dt", low=MIN_DT, high=MAX_DT)
         self.radius = check_real(radius, "radius", low=0.0, low_open=True)
         self.max_distance = check_real(max_distance, "max_distance", low=0.0, low_open=True)
         if self.max_distance <= self.radius:

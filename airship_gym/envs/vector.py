@@ -28,8 +28,10 @@ it imports this module, never the other way round.
 
 from __future__ import annotations
 
+import numbers
 import os
 from collections import deque
+from collections.abc import Iterable, Mapping
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -52,12 +54,15 @@ from .rewards import REWARD_TERMS
 from .sampling import OPTION_KEYS, check_options, episode_parameter_vector, sample_episode
 from .station_keeping import StationKeepingEnv, airship_observation
 
-__all__ = ["PER_ENV_ATTRS", "StationKeepingVectorEnv"]
+__all__ = ["MAX_NUM_ENVS", "PER_ENV_ATTRS", "StationKeepingVectorEnv"]
 
 _REWARD_KEYS = tuple(f"reward_{t}" for t in REWARD_TERMS)
 _RESET_KEYS = ("wind_ned", "distance", "is_success", "diverged")
 #: Reset options that take objects: one for all sub-environments, or a list of N.
 _OBJECT_OPTIONS = ("params", "turbulence", "gusts")
+#: Most airships in one vector env: each takes about 6 kB (``v0``; 13 kB with every option on)
+#: once stepped, so a million is 6-13 GB; more is refused before any array is made.
+MAX_NUM_ENVS = 1_000_000
 #: Attributes that differ between sub-environments (see :meth:`sub_env_values`).
 PER_ENV_ATTRS = ("state", "wind_ned", "prev_action", "params", "episode", "np_random",
                  "np_random_seed", "elapsed_steps")
@@ -69,7 +74,7 @@ class StationKeepingVectorEnv(VectorEnv):
     Parameters
     ----------
     num_envs : int
-        Number of airships N.
+        Number of airships N, from 1 to :data:`MAX_NUM_ENVS` (a million: 6-13 GB).
     max_episode_steps : int or None
         Truncation after this many steps (1200 = 120 s at dt = 0.1 s); None for none.
         ``gym.make_vec`` passes the registered value.
@@ -112,7 +117,7 @@ class StationKeepingVectorEnv(VectorEnv):
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
                  render_mode: str | None = None, render_envs: int = 1,
                  num_threads: int | None = None, **env_kwargs) -> None:
-        num_envs = check_int(num_envs, "num_envs", low=1)
+        num_envs = check_int(num_envs, "num_envs", low=1, high=MAX_NUM_ENVS)
         if max_episode_steps is not None:
             max_episode_steps = check_int(max_episode_steps, "max_episode_steps", low=1)
         try:
@@ -186,7 +191,7 @@ class StationKeepingVectorEnv(VectorEnv):
         """Per-sub-environment values of ``name`` in :data:`PER_ENV_ATTRS`: ``state`` (12,),
         ``wind_ned`` (3,), ``prev_action`` (7,), ``params``, ``episode``, ``np_random``,
         ``np_random_seed``, ``elapsed_steps``."""
-        idx = range(self.num_envs) if indices is None else indices
+        idx = self.check_indices(indices)
         E = self._E
         get = {
             "state": lambda i: E[i, K.E_X:K.E_X + 12].copy(),
@@ -202,6 +207,37 @@ class StationKeepingVectorEnv(VectorEnv):
             raise AttributeError(f"{name!r} is not a per-environment attribute; valid: "
                                  f"{list(PER_ENV_ATTRS)}")
         return [get(int(i)) for i in idx]
+
+    def check_indices(self, indices, name: str = "indices") -> list[int]:
+        """``indices`` (None: every sub-environment; an int; or an iterable of ints, each in
+        ``[-N, N)``, negative ones counted from the end as for a list) as a list of ints in
+        ``[0, N)``.
+
+        Raises
+        ------
+        TypeError
+            For a string, a bool, a float or another non-integer (or an iterable holding one).
+        ValueError
+            For an index outside ``[-N, N)``.
+        """
+        n = self.num_envs
+        if indices is None:
+            return list(range(n))
+        if isinstance(indices, (str, bytes, Mapping)) or not isinstance(
+                indices, (numbers.Integral, Iterable)):
+            raise InputTypeError(f"{name} must be None, an int or a sequence of ints in "
+                                 f"[-{n}, {n}), got {describe(indices)}")
+        items = [indices] if isinstance(indices, numbers.Integral) else list(indices)
+        out = []
+        for i in items:
+            if isinstance(i, (bool, np.bool_)) or not isinstance(i, numbers.Integral):
+                raise InputTypeError(f"{name} must be None, an int or a sequence of ints in "
+                                     f"[-{n}, {n}), got {describe(indices)}")
+            if not -n <= int(i) < n:
+                raise ValueError(f"{name} must be in [-{n}, {n}) (there are {n} "
+                                 f"sub-environments), got {int(i)} in {describe(indices)}")
+            out.append(int(i) % n)
+        return out
 
     def _params(self, i: int):
         p = None if self._episodes[i] is None else self._episodes[i].params

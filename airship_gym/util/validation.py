@@ -217,8 +217,10 @@ def check_array(value, name: str, shape, *, finite: bool = True) -> np.ndarray:
     Parameters
     ----------
     value : array_like
-        Real numbers: an integer or float dtype. Complex values are refused (casting would
-        drop the imaginary part), so are booleans, strings and objects.
+        Real numbers: an integer or float dtype, or objects that are all real numbers (Python
+        integers beyond int64 are read as floats; one beyond the float range is refused).
+        Complex values are refused (casting would drop the imaginary part), so are booleans,
+        strings and other objects.
     name : str
         The argument's name in the messages.
     shape : tuple or list of tuples
@@ -245,6 +247,18 @@ def check_array(value, name: str, shape, *, finite: bool = True) -> np.ndarray:
         except (TypeError, ValueError):  # ragged nesting
             raise ValueError(f"{name} must be an array of real numbers of shape "
                              f"{_shape_text(shapes)}, got {describe(value)}") from None
+    if arr.dtype.kind == "O" and arr.size and all(is_real(v) for v in arr.flat):
+        # Python integers beyond int64 (and mixes of them with floats) come as objects
+        flat = []
+        for i, v in enumerate(arr.flat):
+            try:
+                flat.append(float(v))
+            except OverflowError:
+                where = ", ".join(str(int(k)) for k in np.unravel_index(i, arr.shape))
+                raise ValueError(f"{name} must hold real numbers within the float range "
+                                 f"(|x| < 1.8e308), got an integer of {len(str(abs(int(v))))} "
+                                 f"digits at index [{where}]: {describe(value)}") from None
+        arr = np.array(flat, dtype=np.float64).reshape(arr.shape)
     if arr.dtype.kind not in _REAL_KINDS:
         what = {"c": "complex", "b": "boolean", "U": "string", "S": "bytes"}.get(
             arr.dtype.kind, "non-numeric")
