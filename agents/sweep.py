@@ -262,7 +262,7 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
         raise _bad("mode", mode, "allowed: min or max")
 
     eval_suite = data.get("eval_suite", "smoke")
-    if eval_suite not in SUITES:
+    if not isinstance(eval_suite, str) or eval_suite not in SUITES:
         raise _bad("eval_suite", eval_suite, f"allowed: one of {sorted(SUITES)}")
     checkpoint_every = _count("checkpoint_every", data.get("checkpoint_every", 500_000))
     eval_every = _count("eval_every", data.get("eval_every", 2_000_000), allow_none=True,
@@ -298,7 +298,7 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
     evaluation = {"suite": evaluation.get("suite", "small"),
                   "wind_max": _number("evaluation.wind_max", evaluation.get("wind_max", 5.0)),
                   "as_built": evaluation.get("as_built", False)}
-    if evaluation["suite"] not in SUITES:
+    if not isinstance(evaluation["suite"], str) or evaluation["suite"] not in SUITES:
         raise _bad("evaluation.suite", evaluation["suite"], f"allowed: one of {sorted(SUITES)}")
     if not isinstance(evaluation["as_built"], bool):
         raise _bad("evaluation.as_built", evaluation["as_built"], "allowed: true or false")
@@ -404,7 +404,8 @@ def _check_closed_loop(c: dict) -> dict[str, Any]:
     if out["settle"] < 0.1:
         raise _bad("closed_loop.settle", out["settle"], "allowed: at least one 0.1 s step")
     d = out["directions"]
-    if d is not None and (not isinstance(d, list) or not d or set(d) - set(DIRECTIONS)):
+    if d is not None and (not isinstance(d, list) or not d
+                          or any(not isinstance(x, str) or x not in DIRECTIONS for x in d)):
         raise _bad("closed_loop.directions", d, f"allowed: a non-empty list of "
                    f"{list(DIRECTIONS)} or null (all)")
     if not isinstance(out["lqr"], bool):
