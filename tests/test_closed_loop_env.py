@@ -74,8 +74,14 @@ def test_delayed_command_and_integrator_states_have_their_poles(trim):
     assert loop.state_groups()[12:22] == ["delayed command"] * 7 + ["integrator"] * 3
     z = loop.initial_state(tr.state, tr.action)
     mu = np.linalg.eigvals(loop.jacobian(z))
-    assert np.sum(np.abs(mu - 1.0) < 1e-6) >= 3
-    assert np.sum(np.abs(mu) < 1e-6) >= 14  # 7 delayed commands + 7 action memories
+    plain = ClosedLoop(_constant(tr, model), model, WIND)
+    mu0 = np.linalg.eigvals(plain.jacobian(plain.initial_state(tr.state, tr.action)))
+    # the plain loop's own four mu = 1 (among them the position N, E, D, which no force
+    # depends on) and exactly three more, the integrators; mu = 0: the plain loop's 7 action
+    # memories and exactly 7 more, the delayed commands
+    assert np.sum(np.abs(mu0 - 1.0) < 1e-6) == 4 and np.sum(np.abs(mu0) < 1e-6) == 7
+    assert np.sum(np.abs(mu - 1.0) < 1e-6) == 4 + 3
+    assert np.sum(np.abs(mu) < 1e-6) == 7 + 7
     o = loop.obs(*loop.split(z)[:2])
     assert o.shape == (24,)
 

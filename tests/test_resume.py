@@ -469,7 +469,10 @@ def test_training_killed_at_random_moments_resumes_to_the_uninterrupted_run(refe
     kills mid-save, in random order, on a run long enough for them."""
     n_random = int(os.environ.get("AIRSHIP_GYM_RESUME_KILLS", "1"))
     n_mid = max(1, n_random // 3)
-    seed = int(os.environ.get("AIRSHIP_GYM_RESUME_SEED", str(time.time_ns() % 2**32)))
+    # a fixed seed (the kill moments are then the same in every run); another with the
+    # variable, printed before any kill so that a failing schedule can be replayed
+    seed = int(os.environ.get("AIRSHIP_GYM_RESUME_SEED", "2026"))
+    print(f"kill schedule seed {seed} (AIRSHIP_GYM_RESUME_SEED={seed} replays it)", flush=True)
     rng = random.Random(seed)
     total, done = TOTAL, DONE
     if 1536 * (n_random + 1) > TOTAL:  # a longer run, and its own uninterrupted reference
@@ -496,7 +499,7 @@ def test_training_killed_at_random_moments_resumes_to_the_uninterrupted_run(refe
             assert stale, "the kill did not land in a save"
         report.append((mode, round(delay, 3) if mode == "random" else None, before,
                        _newest(run), len(stale)))
-    print(f"seed {seed}; kills (mode, delay s, resumed from, newest complete checkpoint "
+    print(f"seed {seed}: kills (mode, delay s, resumed from, newest complete checkpoint "
           "after, files an interrupted save left):", *report, sep="\n  ")
     saved = _newest(run)
     assert saved < done

@@ -442,6 +442,7 @@ class TestLocalRay:
     def test_tiny_sweep_reports(self, tmp_path):
         _tiny_sweep_reports(tmp_path)
 
+    @pytest.mark.slow  # polls the trial's files every 20 ms to kill its worker
     def test_killed_worker_is_retried_from_its_checkpoint(self, tmp_path):
         _killed_worker_is_retried(tmp_path)
 
@@ -555,6 +556,7 @@ def _killed_worker_is_retried(tmp_path):
         assert np.array_equal(a[k].numpy(), b[k].numpy()), k
 
 
+@pytest.mark.slow  # a two-node cluster; polls every 50 ms to remove a node mid-trial
 def test_two_node_cluster_loses_a_node(tmp_path):
     import ray
     from ray.cluster_utils import Cluster

@@ -229,28 +229,39 @@ def test_configurations_at_the_edge_of_the_envelope_are_accepted():
 @pytest.mark.parametrize("name", ["randomize", "command_delay", "integrator"])
 @pytest.mark.parametrize("value", ["False", "no", [False], 0, 1, None])
 def test_env_flags_are_strict_booleans(name, value):
-    with pytest.raises(TypeError, match=f"{name} must be True or False, got {value!r}"[:30]):
+    with pytest.raises(TypeError, match=re.escape(f"{name} must be True or False, got "
+                                                  f"{value!r} ({type(value).__name__})")):
         StationKeepingEnv(**{name: value})
 
 
 @pytest.mark.parametrize("kwargs, exc, match", [
     ({"dt": "0.1"}, TypeError, r"dt must be a finite real number in \[1e-06, 5000\], got '0.1'"),
-    ({"dt": True}, TypeError, "dt"), ({"dt": 1e7}, ValueError, "5000"),
-    ({"radius": 0.5 + 0j}, TypeError, "radius"), ({"max_angle_deg": b"1"}, TypeError, "max_ang"),
-    ({"wind_max": True}, TypeError, "wind_max"),
+    ({"dt": True}, TypeError, r"dt must be a finite real number in \[1e-06, 5000\], got True"),
+    ({"dt": 1e7}, ValueError, r"dt must be a finite real number in \[1e-06, 5000\], got 10000000.0"),
+    ({"radius": 0.5 + 0j}, TypeError, r"radius must be a finite real number > 0, got \(0.5\+0j\)"),
+    ({"max_angle_deg": b"1"}, TypeError,
+     r"max_angle_deg must be a finite real number in \(0, 90\), got b'1' \(bytes\)"),
+    ({"wind_max": True}, TypeError, r"wind_max must be a finite real number .*, got True"),
     ({"drift_probability": "0.5"}, TypeError, r"drift_probability must be .* in \[0, 1\]"),
-    ({"formulation": ["paper"]}, TypeError, r"formulation must be one of \['kirchhoff', 'pap"),
+    ({"formulation": ["paper"]}, TypeError,
+     r"formulation must be one of \['kirchhoff', 'paper'\], got \['paper'\] \(list\)"),
     ({"params": "as800"}, TypeError, "params must be an AirshipParams"),
     ({"heaviness_range": (0.0, 0.1)}, ValueError, "heaviness_range .* needs randomize=True"),
-    ({"randomize": True, "a_z_range": (-2.0, 0.0)}, ValueError, "a_z_range: .*makes the airs"),
+    ({"randomize": True, "a_z_range": (-2.0, 0.0)}, ValueError,
+     r"a_z_range: ranges\['a_z'\] = \(-2.0, 0.0\) makes the airship invalid at -2.0: Mbar_a "
+     r"is not positive definite"),
     ({"randomize": True, "heaviness_range": (-2.0, 0.0)}, ValueError,
      r"heaviness_range\[0\] must be a finite real number > -1"),
-    ({"randomize": True, "parameter_ranges": "J_x"}, TypeError, "parameter_ranges must be a d"),
+    ({"randomize": True, "parameter_ranges": "J_x"}, TypeError,
+     r"parameter_ranges must be a dict or None, got 'J_x' \(str\)"),
     ({"randomize": True, "parameter_ranges": {"J_x": (1j, 2.0)}}, TypeError,
      r"parameter_ranges\['J_x'\]\[0\]"),
-    ({"actuators": {"fin_rate": 0.0}}, ValueError, "actuators: ActuatorModel.fin_rate"),
-    ({"sensor_noise": -1.0}, ValueError, "sensor_noise: SensorModel.scale"),
-    ({"reward_weights": {"position": True}}, ValueError, "reward_weights: RewardWeights.pos"),
+    ({"actuators": {"fin_rate": 0.0}}, ValueError,
+     r"actuators: ActuatorModel.fin_rate must be > 0 .*, got 0.0"),
+    ({"sensor_noise": -1.0}, ValueError,
+     r"sensor_noise: SensorModel.scale must be >= 0 .*, got -1.0"),
+    ({"reward_weights": {"position": True}}, ValueError,
+     "reward_weights: RewardWeights.position must be a number, got True"),
 ])
 def test_env_arguments_are_validated_naming_them(kwargs, exc, match):
     with pytest.raises(exc, match=match):
