@@ -59,8 +59,9 @@ from airship_gym.envs import ENV_ID
 
 from .io import append_jsonl, atomic_write_json, atomic_write_text, atomic_write_yaml
 
-__all__ = ["SweepSpec", "load_sweep", "param_space", "trial_hyperparams", "run_trial",
-           "run_sweep", "windy_summary", "RESULTS_FORMAT", "SPACE_KINDS", "SWEEP_KEYS"]
+__all__ = ["ClusterTokenError", "SweepSpec", "load_sweep", "param_space", "trial_hyperparams",
+           "run_trial", "run_sweep", "token_source", "windy_summary", "RESULTS_FORMAT",
+           "SPACE_KINDS", "SWEEP_KEYS"]
 
 log = logging.getLogger(__name__)
 
@@ -852,6 +853,55 @@ def _check_fits(spec: SweepSpec) -> None:
                              f"Ray cluster ({have:g}): no trial could start")
 
 
+class ClusterTokenError(ConnectionError):
+    """A Ray cluster refused this machine's authentication token, or found none; the message
+    says in one line what to do (docs/sweeps.md, "A cluster with token authentication")."""
+
+
+def token_source() -> str | None:
+    """Where Ray reads this machine's authentication token from (the token itself is never
+    read): ``RAY_AUTH_TOKEN`` (the token in the variable), the file ``RAY_AUTH_TOKEN_PATH``
+    names, or ``~/.ray/auth_token``; None where there is none."""
+    if os.environ.get("RAY_AUTH_TOKEN"):
+        return "the variable RAY_AUTH_TOKEN"
+    path = os.environ.get("RAY_AUTH_TOKEN_PATH")
+    if path:
+        return f"RAY_AUTH_TOKEN_PATH={path}" if Path(path).is_file() else None
+    default = Path.home() / ".ray" / "auth_token"
+    return str(default) if default.is_file() else None
+
+
+def _token_advice(address: str, message: str) -> str:
+    """One line: what the refusal of ``address`` (Ray's ``message``) means and what to do."""
+    copy = ("copy the head's token (`ray get-auth-token` on the head) to ~/.ray/auth_token on "
+            "this machine, or set RAY_AUTH_TOKEN_PATH to a file holding it")
+    source = token_source()
+    if "InvalidAuthToken" in message or "incorrect" in message or "invalid" in message:
+        return (f"the Ray cluster at {address} refused this machine's token ({source or 'unset'}"
+                f"; it is not the head's): {copy}")
+    if source is None:
+        return (f"the Ray cluster at {address} needs an authentication token and this machine "
+                f"has none: {copy}")
+    return (f"the Ray cluster at {address} refused the token of {source}: it was started with "
+            "RAY_AUTH_MODE=disabled; set RAY_AUTH_MODE=disabled here too, or restart the head "
+            "with a token")
+
+
+def _join(address: str) -> None:
+    """``ray.init(address=address)``; a refused or missing token raises
+    :class:`ClusterTokenError` with one line of advice (Ray's own message is several)."""
+    import ray
+    import ray.exceptions
+
+    auth_error = getattr(ray.exceptions, "AuthenticationError", None)  # Ray >= 2.5x
+    try:
+        ray.init(address=address)
+    except Exception as exc:
+        if auth_error is not None and isinstance(exc, auth_error):
+            raise ClusterTokenError(_token_advice(address, str(exc))) from None
+        raise
+
+
 def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str | None = None,
               resume: bool = False, num_cpus: int | None = None, verbose: int = 1):
     """Run a sweep with Ray Tune into ``out``; returns Tune's ``ResultGrid``.
@@ -879,12 +929,12 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
     ValueError
         A bad sweep; ``out`` holding another sweep, or no sweep with ``resume``; resources no
         node of the cluster has.
+    ClusterTokenError
+        The cluster at ``address`` refused this machine's authentication token (or it has
+        none): the message says where the token goes.
     """
-    import ray
-    from ray import tune
-
     if not isinstance(spec, SweepSpec):
-        spec = load_sweep(spec)
+        spec = load_sweep(spec)  # a bad sweep is refused before Ray is imported
     out = Path(out).resolve()
     stored = out / "sweep.yml"
     exp = out / "tune"
@@ -896,16 +946,20 @@ def run_sweep(spec: SweepSpec | str | Path | dict, out: str | Path, address: str
     elif stored.exists() or exp.exists():
         raise ValueError(f"{out} already holds a sweep: resume it (--resume) or use another "
                          "folder")
+    import ray
+    from ray import tune
+
     address = address or os.environ.get("RAY_ADDRESS") or None
     started = False
     if not ray.is_initialized():
         if address:
-            ray.init(address=address)
+            _join(address)
         else:
             # Ray starts its workers at nice 15 (to keep its own daemons responsive): beside
-            # other work, a trial then trained at 0.72x scripts/train.py's rate
-            ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,
-                     _system_config={"worker_niceness": 0})
+            # other work, a trial then trained at 0.72x scripts/train.py's rate. "local": a
+            # Ray of its own, not one another program runs on this machine.
+            ray.init(address="local", num_cpus=num_cpus or os.cpu_count(),
+                     include_dashboard=False, _system_config={"worker_niceness": 0})
         started = True
     try:
         _check_fits(spec)

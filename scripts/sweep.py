@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         print(report["markdown"])
         return 0
 
-    from agents.sweep import load_sweep, run_sweep
+    from agents.sweep import ClusterTokenError, load_sweep, run_sweep
 
     if args.cpus is not None and args.cpus < 1:
         ap.error(f"--cpus must be at least 1, got {args.cpus}")
@@ -81,6 +81,9 @@ def main(argv=None) -> int:
                          num_cpus=args.cpus)
     except ValueError as e:
         ap.error(str(e))
+    except ClusterTokenError as e:  # one line: where the cluster's token goes
+        print(f"{ap.prog}: --address: {e}", file=sys.stderr)
+        return 2
     errors = [r for r in grid if r.error is not None]
     try:
         report = write_report(out, reps=args.reps)

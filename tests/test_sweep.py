@@ -8,6 +8,7 @@ worker killed mid-run, and on a two-node Ray cluster started here that loses a n
 from __future__ import annotations
 
 import copy
+import importlib.util
 import json
 import os
 import re
@@ -19,11 +20,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("ray")
-pytest.importorskip("rliable")
+from agents import aggregate as agg
+from agents.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams
 
-from agents import aggregate as agg  # noqa: E402
-from agents.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams  # noqa: E402
+
+def _has(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError):
+        return False
+
+
+#: Ray runs the sweeps; the reports across seeds need rliable; reading and checking a sweep
+#: file needs neither: each test skips only for what it uses.
+needs_ray = pytest.mark.skipif(not _has("ray"), reason="needs Ray (pip install 'ray[tune]')")
+needs_rliable = pytest.mark.skipif(not _has("rliable"), reason="needs rliable")
 
 #: A tiny sweep: 4 airships, rollouts of 256 timesteps, checkpoints every 2 rollouts.
 TINY = {
@@ -47,6 +58,7 @@ def tiny(**changes) -> dict:
 
 
 # ----------------------------------------------------------------------------- aggregates
+@needs_rliable
 def test_iqm_of_known_sets():
     # 8 runs of one task: the middle 50 % are 3, 4, 5, 6
     assert agg.iqm(np.arange(1.0, 9.0)[:, None]) == pytest.approx(4.5, abs=1e-12)
@@ -72,6 +84,7 @@ def test_probability_of_improvement_by_hand():
         agg.probability_of_improvement(np.ones((2, 2)), np.ones((2, 3)))
 
 
+@needs_rliable
 def test_probability_of_improvement_is_rliables_mann_whitney_form():
     """The broadcast count equals rliable's per-task Mann-Whitney U over runs_x * runs_y, on
     matrices with ties (scores rounded to 0.1), identical sets and one run."""
@@ -90,6 +103,7 @@ def test_probability_of_improvement_is_rliables_mann_whitney_form():
         agg.probability_of_improvement(np.ones((0, 2)), np.ones((2, 2)))
 
 
+@needs_rliable
 def test_the_intervals_are_seeded_with_0_by_default():
     """The reports' default seed is 0: the defaults reproduce seed 0's intervals exactly and
     seed 1 gives others."""
@@ -106,6 +120,7 @@ def test_the_intervals_are_seeded_with_0_by_default():
         agg.improvement_estimates(scores, pairs, reps=200, seed=1)
 
 
+@needs_rliable
 def test_stratified_intervals():
     # every seed scores the same in each bin: a stratified bootstrap (runs resampled within
     # each bin) reproduces the matrix, so both intervals collapse onto the point
@@ -126,6 +141,7 @@ def test_stratified_intervals():
     assert poi == [{"x": "a", "y": "b", "probability": 1.0, "ci": [1.0, 1.0]}]
 
 
+@needs_rliable
 def test_intervals_are_the_same_for_the_same_seed_and_leave_numpy_as_it_was():
     """rliable resamples from NumPy's global generator whatever ``random_state`` it is given:
     the estimates seed it for the call and restore it, so the same ``seed`` gives the same
@@ -174,6 +190,7 @@ def _eval_file(path: Path, policy: str, bins=None, airships=None) -> None:
     path.write_text(json.dumps([r]))
 
 
+@needs_rliable
 def test_suite_report_across_seeds_by_hand(tmp_path):
     """Per configuration and suite: the IQM of the seeds-by-tasks matrix (the trimmed mean of
     the middle half), its mean, the per-seed means, the task worst on average, and P(X > Y)
@@ -209,6 +226,7 @@ def test_suite_report_across_seeds_by_hand(tmp_path):
         agg.suite_scores(tmp_path, "full")
 
 
+@needs_rliable
 def test_report_from_files_alone(tmp_path):
     # configuration A: seeds 1-3, B: seeds 1-3 a constant 0.1 lower in every bin
     a = [[0.9, 1.0, 0.95, 0.8, 0.7], [0.85, 0.99, 0.9, 0.9, 0.6], [1.0, 1.0, 0.8, 0.75, 0.65]]
@@ -252,6 +270,7 @@ def test_report_from_files_alone(tmp_path):
     assert [(c["iqm"], c["mean"]) for c in other["configurations"]] != intervals
 
 
+@needs_rliable
 def test_the_pass_fraction_counts_the_checked_seeds_of_its_own_configuration(tmp_path):
     """A configuration of four seeds, three checked (two pass) and one without a check, beside
     another of two checked seeds that all pass: 2 of 3 (not of 4, nor of the six checked
@@ -301,12 +320,12 @@ def test_the_pass_fraction_counts_the_checked_seeds_of_its_own_configuration(tmp
     ({"evaluation": {"suite": "huge"}}, "evaluation.suite is 'huge'"),
 ])
 def test_bad_sweep_files_refused_before_any_trial(tmp_path, changes, match):
-    import ray
+    import sys
 
     with pytest.raises(ValueError, match=match):
         run_sweep(tiny(**changes), tmp_path / "out")
     assert not (tmp_path / "out").exists()  # nothing written, no Ray started
-    assert not ray.is_initialized()
+    assert "ray" not in sys.modules or not sys.modules["ray"].is_initialized()
 
 
 @pytest.mark.parametrize("changes, key", [
@@ -350,6 +369,7 @@ def _sweep_script():
     return module
 
 
+@needs_rliable
 def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys):
     import yaml
 
@@ -386,7 +406,7 @@ def local_ray():
     """One local Ray of 2 CPUs for the tests of a class."""
     import ray
 
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     yield ray
     ray.shutdown()
 
@@ -437,6 +457,8 @@ def _check_run_folder(trial: Path, timesteps: int, attempts: int) -> dict:
     return r
 
 
+@needs_ray
+@needs_rliable
 @pytest.mark.usefixtures("local_ray")
 class TestLocalRay:
     def test_tiny_sweep_reports(self, tmp_path):
@@ -556,6 +578,8 @@ def _killed_worker_is_retried(tmp_path):
         assert np.array_equal(a[k].numpy(), b[k].numpy()), k
 
 
+@needs_ray
+@needs_rliable
 @pytest.mark.slow  # a two-node cluster; polls every 50 ms to remove a node mid-trial
 def test_two_node_cluster_loses_a_node(tmp_path):
     import ray
@@ -614,6 +638,7 @@ def test_two_node_cluster_loses_a_node(tmp_path):
             assert len(att) == 1
 
 
+@needs_rliable
 @pytest.mark.parametrize("n_configs, n_pairs", [(6, 15), (7, 6)])
 def test_up_to_six_configurations_compare_every_pair_beyond_against_the_best(tmp_path, n_configs,
                                                                              n_pairs):
@@ -629,3 +654,156 @@ def test_up_to_six_configurations_compare_every_pair_beyond_against_the_best(tmp
     if n_configs == 7:
         best = f"smoothness_coef={n_configs - 1}"
         assert all(best in pair for pair in pairs)
+
+
+# ----------------------------------------------------------------------------- token clusters
+def test_token_advice_names_where_the_token_goes(tmp_path, monkeypatch):
+    """The one line of a refused or missing token: where this machine's token comes from
+    (never the token itself) and where the head's goes."""
+    from agents.sweep import _token_advice, token_source
+
+    for var in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert token_source() is None
+    line = _token_advice("127.0.0.1:6379", "Token authentication is enabled on this client, "
+                         "but it has no token or the cluster has token authentication disabled.")
+    assert line == ("the Ray cluster at 127.0.0.1:6379 needs an authentication token and this "
+                    "machine has none: copy the head's token (`ray get-auth-token` on the head) "
+                    "to ~/.ray/auth_token on this machine, or set RAY_AUTH_TOKEN_PATH to a "
+                    "file holding it")
+    (tmp_path / ".ray").mkdir()
+    (tmp_path / ".ray" / "auth_token").write_text("x" * 64)
+    assert token_source() == str(tmp_path / ".ray" / "auth_token")
+    line = _token_advice("h:1", "RPC error: InvalidAuthToken: Authentication token is missing "
+                         "or incorrect.")
+    assert line.startswith(f"the Ray cluster at h:1 refused this machine's token "
+                           f"({tmp_path / '.ray' / 'auth_token'}; it is not the head's): copy")
+    assert "x" * 64 not in line
+    line = _token_advice("h:1", "has no token or the cluster has token authentication disabled")
+    assert "RAY_AUTH_MODE=disabled" in line
+    monkeypatch.setenv("RAY_AUTH_TOKEN_PATH", str(tmp_path / "missing"))
+    assert token_source() is None  # a path to no file is no token
+    monkeypatch.setenv("RAY_AUTH_TOKEN", "y" * 64)
+    assert token_source() == "the variable RAY_AUTH_TOKEN"
+    assert "\n" not in line
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _processes_under(folder: str) -> list[int]:
+    """The pids whose command line names ``folder`` (the head's processes: Linux's /proc)."""
+    pids = []
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            if folder.encode() in (proc / "cmdline").read_bytes():
+                pids.append(int(proc.name))
+        except OSError:
+            continue
+    return [p for p in pids if p != os.getpid()]
+
+
+def _stop_processes_under(folder: str) -> None:
+    """End the processes of the head started in ``folder``, one by one by pid: SIGTERM, then
+    SIGKILL for those left after 15 s."""
+    for sig, wait in ((signal.SIGTERM, 15.0), (signal.SIGKILL, 5.0)):
+        pids = _processes_under(folder)
+        for pid in pids:
+            with __import__("contextlib").suppress(OSError):
+                os.kill(pid, sig)
+        deadline = time.monotonic() + wait
+        while _processes_under(folder) and time.monotonic() < deadline:
+            time.sleep(0.2)
+    assert _processes_under(folder) == []
+
+
+@needs_ray
+@needs_rliable
+@pytest.mark.slow  # a Ray head of its own (about 25 s to start) and a two-trial sweep
+def test_a_sweep_runs_on_a_token_authenticated_head_through_address(tmp_path):
+    """``ray start --head`` with token authentication on 127.0.0.1 only, in a temporary folder
+    (its own HOME: the machine's ~/.ray is not touched): the CLI without a token and with a
+    wrong one stops in one line naming where the token goes (exit 2, nothing trained); with a
+    copy of the head's token it runs a two-trial sweep and writes its report."""
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+
+    import yaml
+
+    root = tempfile.mkdtemp(prefix="rayauth")  # short: Ray's socket paths must fit
+    home, client = Path(root) / "home", Path(root) / "client"
+    home.mkdir()
+    client.mkdir()
+    base = {k: v for k, v in os.environ.items()
+            if not k.startswith("RAY_") or k == "RAY_USAGE_STATS_ENABLED"}
+    # Ray replaces 127.0.0.1 by the machine's reachable address unless told it runs alone
+    base.update(RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER="0", RAY_USAGE_STATS_ENABLED="0")
+    head_env = {**base, "HOME": str(home)}
+    ray_cli = [sys.executable, "-m", "ray.scripts.scripts"]
+    subprocess.run([*ray_cli, "get-auth-token", "--generate"], env=head_env, check=True,
+                   capture_output=True, timeout=120)
+    token = home / ".ray" / "auth_token"
+    assert token.is_file() and len(token.read_text().strip()) >= 32
+    port = _free_port()
+    head = subprocess.Popen(
+        [*ray_cli, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
+         "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={root}/ray",
+         "--disable-usage-stats"], env={**head_env, "RAY_AUTH_TOKEN_PATH": str(token)},
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    sweep = tmp_path / "two.yml"
+    sweep.write_text(yaml.safe_dump(tiny(space={"smoothness_coef": {"grid": [1.0, 0.0]}},
+                                         closed_loop=False, eval_every=None)))
+    address = f"127.0.0.1:{port}"
+
+    def cli(out: str, **env) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, str(Path(__file__).resolve().parents[1] / "scripts" / "sweep.py"),
+             "run", str(sweep), "--out", str(tmp_path / out), "--address", address,
+             "--reps", "200"], env={**base, "HOME": str(client), **env}, capture_output=True,
+            text=True, timeout=900, cwd=Path(__file__).resolve().parents[1])
+
+    try:
+        started = time.monotonic()
+        lines = []
+        while time.monotonic() - started < 180:
+            line = head.stdout.readline()
+            lines.append(line)
+            if "Ray runtime started" in line or head.poll() is not None:
+                break
+        assert head.poll() is None, "".join(lines)
+        none = cli("none")
+        assert none.returncode == 2, none.stderr[-2000:]
+        (said,) = [x for x in none.stderr.splitlines() if "--address:" in x]
+        assert said == (f"sweep.py: --address: the Ray cluster at {address} needs an "
+                        "authentication token and this machine has none: copy the head's token "
+                        "(`ray get-auth-token` on the head) to ~/.ray/auth_token on this "
+                        "machine, or set RAY_AUTH_TOKEN_PATH to a file holding it")
+        wrong = cli("wrong", RAY_AUTH_TOKEN="0" * 64)
+        assert wrong.returncode == 2, wrong.stderr[-2000:]
+        assert (f"sweep.py: --address: the Ray cluster at {address} refused this machine's "
+                "token (the variable RAY_AUTH_TOKEN; it is not the head's)") in wrong.stderr
+        assert not (tmp_path / "none" / "tune").exists()
+        assert not (tmp_path / "wrong" / "tune").exists()
+        copy = client / "head_token"  # the token carried to the client machine
+        shutil.copy(token, copy)
+        ok = cli("ok", RAY_AUTH_TOKEN_PATH=str(copy))
+        assert ok.returncode == 0, ok.stderr[-3000:]
+        assert "(2 trials, 0 failed)" in ok.stdout
+        report = json.loads((tmp_path / "ok" / "report.json").read_text())
+        assert sorted(c["name"] for c in report["configurations"]) == [
+            "smoothness_coef=0", "smoothness_coef=1"]
+        assert all(c["timesteps"] == 2048 for c in report["configurations"])
+    finally:
+        head.terminate()
+        with __import__("contextlib").suppress(subprocess.TimeoutExpired):
+            head.wait(timeout=30)
+        _stop_processes_under(root)
+        shutil.rmtree(root, ignore_errors=True)

@@ -237,7 +237,8 @@ def test_env_flags_are_strict_booleans(name, value):
 @pytest.mark.parametrize("kwargs, exc, match", [
     ({"dt": "0.1"}, TypeError, r"dt must be a finite real number in \[1e-06, 5000\], got '0.1'"),
     ({"dt": True}, TypeError, r"dt must be a finite real number in \[1e-06, 5000\], got True"),
-    ({"dt": 1e7}, ValueError, r"dt must be a finite real number in \[1e-06, 5000\], got 10000000.0"),
+    ({"dt": 1e7}, ValueError,
+     r"dt must be a finite real number in \[1e-06, 5000\], got 10000000.0"),
     ({"radius": 0.5 + 0j}, TypeError, r"radius must be a finite real number > 0, got \(0.5\+0j\)"),
     ({"max_angle_deg": b"1"}, TypeError,
      r"max_angle_deg must be a finite real number in \(0, 90\), got b'1' \(bytes\)"),
