@@ -1011,3 +1011,65 @@ def test_the_envelope_terminates_at_90_deg_of_roll_or_pitch_by_default():
     for e in (Envelope.of(AirshipParams.as800()), Envelope(wind_horizontal=10.0,
                                                         wind_vertical=2.0)):
         assert e.max_angle == math.pi / 2 and e.max_distance == math.inf
+
+
+def _episode_parts(env, seed):
+    """What an episode of ``env`` seeded ``seed`` holds: wind, start, airship, gust."""
+    env.reset(seed=seed)
+    ep, p = env.episode, env.params
+    g = ep.gust
+    return (ep.wind_ned.copy(), ep.initial_state.copy(),
+            {n: (p.heaviness if n == "heaviness" else getattr(p, n)) for n in env.parameters.names},
+            None if g is None else (g.amplitude, g.rise_time, tuple(g.direction_ned),
+                                    g.start_time, g.hold_time))
+
+
+def test_each_part_of_an_episode_reads_its_own_slice_of_the_uniforms():
+    """One ``random(n)`` per episode, ``n = 8 + 14 + 6``: the wind reads uniforms 0-2, the start
+    3-7, the airship 8-21 (one per field, in the file's order) and the gust 22-27, each by its
+    formula from the same generator (Gymnasium's seeding); so a wider wind range leaves the
+    airship, the start and the gust of a seed as they were, and narrower airship ranges the
+    wind, the start and the gust."""
+    from gymnasium.utils import seeding
+
+    kw = {"randomize": True, "gusts": {"random": {"probability": 1.0}}}
+    env = StationKeepingEnv(**kw)
+    dist, gusts = env.parameters, env.config.gusts
+    assert env.config.n_uniforms == 8 + 14 + 6 and dist.n_uniforms == 14
+    for seed in (11, 12):
+        wind, start, airship, gust = _episode_parts(env, seed)
+        z = seeding.np_random(seed)[0].random(28)
+        speed, direction = 5.0 * z[0], math.pi * (2 * z[1] - 1)
+        np.testing.assert_allclose(wind, [speed * math.cos(direction), speed * math.sin(direction),
+                                          0.5 * (2 * z[2] - 1)], rtol=0, atol=1e-12)
+        rho, bearing = 10.0 * math.sqrt(z[3]), math.pi * (2 * z[4] - 1)
+        np.testing.assert_allclose(start[:6], [rho * math.cos(bearing), rho * math.sin(bearing),
+                                               3.0 * (2 * z[5] - 1), 0, 0,
+                                               math.pi * (2 * z[6] - 1)], rtol=0, atol=1e-12)
+        assert np.any(start[6:9] != 0) == (z[7] < 0.5)  # drifting with the wind, or at rest
+        for i, name in enumerate(dist.names):
+            lo, hi = dist.ranges[name]
+            assert airship[name] == pytest.approx(lo + z[8 + i] * (hi - lo), rel=1e-12), name
+        zg = z[22:28]
+        f = 0.2 * (2 * zg[5] - 1)
+        assert gust[0] == pytest.approx(0.5 + 1.5 * zg[1], rel=1e-12)
+        assert gust[1] == pytest.approx(2.0 + 8.0 * zg[2], rel=1e-12)
+        np.testing.assert_allclose(gust[2], [math.sqrt(1 - f * f) * math.cos(2 * math.pi * zg[0]),
+                                             math.sqrt(1 - f * f) * math.sin(2 * math.pi * zg[0]),
+                                             f], rtol=0, atol=1e-12)
+        assert (gust[3], gust[4]) == (pytest.approx(20 + 60 * zg[3], rel=1e-12),
+                                      pytest.approx(5 + 25 * zg[4], rel=1e-12))
+        d = gusts.draw(zg)  # the distribution's own draw of those uniforms
+        assert gust == (d.amplitude, d.rise_time, tuple(d.direction_ned), d.start_time,
+                        d.hold_time)
+        # another wind range: the same airship, start and gust; the speed scaled
+        w2, s2, a2, g2 = _episode_parts(StationKeepingEnv(wind_max=2.0, **kw), seed)
+        assert a2 == airship and g2 == gust and np.array_equal(s2[:6], start[:6])
+        np.testing.assert_allclose(w2[:2], wind[:2] * 2.0 / 5.0, rtol=1e-12, atol=0)
+        # another airship range: the same wind, start and gust; J_x alone moves
+        narrow = StationKeepingEnv(parameter_ranges={"J_x": (40.0, 42.0)}, **kw)
+        w3, s3, a3, g3 = _episode_parts(narrow, seed)
+        assert np.array_equal(w3, wind) and np.array_equal(s3, start) and g3 == gust
+        assert a3["J_x"] == pytest.approx(40.0 + 2.0 * z[8 + dist.names.index("J_x")], rel=1e-12)
+        assert {k: v for k, v in a3.items() if k != "J_x"} == {
+            k: v for k, v in airship.items() if k != "J_x"}
