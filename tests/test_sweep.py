@@ -10,6 +10,7 @@ from __future__ import annotations
 import copy
 import importlib.util
 import json
+import math
 import os
 import re
 import signal
@@ -398,6 +399,55 @@ def test_shipped_sweep_files():
     fast = load_sweep(root / "fast.yml")
     assert (fast.search, fast.metric, fast.mode, fast.timesteps) == (
         "optuna", "final_twr5_after30", "max", 7_000_000)
+
+
+def test_windy_summary_counts_the_windy_points_and_their_passes():
+    """Calm air (speed 0) is left out of the count (no smooth policy has an equilibrium there)
+    and kept in the statuses; all pass only when every windy point passes and there is one."""
+    from agents.sweep import windy_summary
+
+    def case(direction, speed, status):
+        return {"direction": direction, "speed": speed, "policy": {"status": status}}
+
+    rep = {"cases": [case("calm", 0.0, "fail"), case("headwind", 1.0, "pass"),
+                     case("headwind", 2.5, "pass"), case("crosswind", 1.0, "no equilibrium")]}
+    assert windy_summary(rep) == {
+        "windy_points": 3, "windy_passed": 2, "windy_all_pass": False,
+        "statuses": {"calm 0": "fail", "headwind 1": "pass", "headwind 2.5": "pass",
+                     "crosswind 1": "no equilibrium"}}
+    rep["cases"][3]["policy"]["status"] = "pass"
+    s = windy_summary(rep)
+    assert (s["windy_points"], s["windy_passed"], s["windy_all_pass"]) == (3, 3, True)
+    calm = windy_summary({"cases": [case("calm", 0.0, "pass")]})
+    assert (calm["windy_points"], calm["windy_all_pass"]) == (0, False)  # nothing windy checked
+
+
+@needs_ray
+def test_param_space_maps_each_kind_to_its_tune_domain():
+    """The seeds become a grid (a single seed a constant), ``grid`` a grid search, ``choice``
+    a categorical, ``uniform`` and ``loguniform`` their ranges with the file's bounds."""
+    from ray.tune.search.sample import Categorical, Float
+
+    from agents.sweep import param_space
+
+    spec = load_sweep(tiny(seeds=[1, 2, 3], space={
+        "smoothness_coef": {"grid": [1.0, 0.0]}, "gamma": {"choice": [0.98, 0.99]},
+        "gae_lambda": {"uniform": [0.9, 0.95]}, "learning_rate": {"loguniform": [1e-4, 1e-3]}}))
+    ps = param_space(spec)
+    assert set(ps) == {"seed", "smoothness_coef", "gamma", "gae_lambda", "learning_rate"}
+    assert ps["seed"] == {"grid_search": [1, 2, 3]}
+    assert ps["smoothness_coef"] == {"grid_search": [1.0, 0.0]}
+    assert isinstance(ps["gamma"], Categorical) and ps["gamma"].categories == [0.98, 0.99]
+    u, lg = ps["gae_lambda"], ps["learning_rate"]
+    assert isinstance(u, Float) and (u.lower, u.upper) == (0.9, 0.95)
+    assert type(u.get_sampler()).__name__ == "_Uniform"
+    assert isinstance(lg, Float) and (lg.lower, lg.upper) == (1e-4, 1e-3)
+    assert type(lg.get_sampler()).__name__ == "_LogUniform"
+    draws = np.array([lg.sample() for _ in range(400)])
+    assert draws.min() >= 1e-4 and draws.max() <= 1e-3
+    # log-uniform: half of the draws below the geometric mean sqrt(1e-4 1e-3)
+    assert abs(np.mean(draws < math.sqrt(1e-7)) - 0.5) < 4.5 * math.sqrt(0.25 / 400)
+    assert param_space(load_sweep(tiny()))["seed"] == 1  # one seed: a constant
 
 
 # ----------------------------------------------------------------------------- Ray
