@@ -1,27 +1,23 @@
-"""Fixtures shared by the test files: a tiny PPO policy and its run folder, the scripts as
-modules, a small SB3 vector env."""
+"""Fixtures shared by the test files. The tiny PPO set-up of the training tests
+(``TINY_PPO``) and the loader of ``scripts/*.py`` (``load_script``) are in
+:mod:`tests.helpers`, with the other shared helpers."""
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import TINY_PPO, load_script
 
 
-def load_script(name: str):
-    """``scripts/<name>.py`` as a module (its ``main`` callable in-process)."""
-    spec = importlib.util.spec_from_file_location(f"{name}_script", ROOT / "scripts" / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+@pytest.fixture
+def tiny_ppo() -> dict:
+    """A copy of the tiny PPO block (:data:`tests.helpers.TINY_PPO`) to add keys to."""
+    return dict(TINY_PPO)
 
 
 @pytest.fixture(scope="session")
 def script():
-    """``script(name)``: ``scripts/<name>.py`` as a module (one load per name and session)."""
+    """``script(name)``: ``scripts/<name>.py`` as a module, loaded once per session."""
     cache: dict[str, object] = {}
 
     def get(name: str):

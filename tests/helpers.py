@@ -3,8 +3,24 @@ here)."""
 
 from __future__ import annotations
 
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The tiny PPO set-up of the training tests: 4 airships, rollouts of 256 timesteps, batches of
+#: 64, two epochs (seconds per update on two cores).
+TINY_PPO = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2}
+
+
+def load_script(name: str):
+    """``scripts/<name>.py`` as a module (its ``main`` and helpers callable in-process)."""
+    spec = importlib.util.spec_from_file_location(f"{name}_script", ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def integrate_reference(model, x0, actions, wind, dt, rtol=1e-10, atol=1e-10):
@@ -70,7 +86,7 @@ def warm_start_onto_new_entries(run, env_kwargs, n_obs, new_range, seed=0):
 
     train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
           progress_bar=False, command="test", env_id=ROBUST_ENV_ID,
-          overrides={"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
+          overrides={**TINY_PPO,
                      "init_from": "robust", "freeze_normalization": True,
                      "learning_rate": 1e-12, "smoothness_coef": 0.0,
                      "env_kwargs": dict(env_kwargs)})

@@ -246,16 +246,12 @@ def test_unknown_policy_name_is_rejected():
         load_hyperparams(overrides={"policy": "CnnPolicy"})
 
 
-def test_exponent_numbers_on_the_command_line_are_numbers():
+def test_exponent_numbers_on_the_command_line_are_numbers(script):
     """YAML 1.1 reads ``1e-4`` and ``1.6e7`` as strings; ``--set`` must take them as numbers."""
-    import importlib.util
-
     from agents.train_lib import _schedule, load_hyperparams
 
-    spec = importlib.util.spec_from_file_location("train_script", ROOT / "scripts" / "train.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    sets = dict(script._override(t) for t in ("learning_rate=1e-4", "n_timesteps=1.6e7"))
+    train = script("train")
+    sets = dict(train._override(t) for t in ("learning_rate=1e-4", "n_timesteps=1.6e7"))
     assert sets == {"learning_rate": "1e-4", "n_timesteps": "1.6e7"}  # what PyYAML gives
     hp = load_hyperparams(overrides=sets)
     assert hp["learning_rate"] == 1e-4 and _schedule(hp["learning_rate"]) == 1e-4

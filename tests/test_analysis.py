@@ -733,16 +733,11 @@ def test_claim_verdicts_for_kirchhoff_follow_from_galilean_invariance():
     assert max(t.eigenvalues.real.max() for t in loci["fig4"].tracks) > 0
 
 
-def test_pole_script_writes_figures_json_and_report(tmp_path):
+def test_pole_script_writes_figures_json_and_report(tmp_path, script):
     pytest.importorskip("matplotlib")
-    import importlib.util
     import json
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "scripts" / "poles.py"
-    spec = importlib.util.spec_from_file_location("poles_script", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = script("poles")
     assert mod.main(["--out", str(tmp_path), "--n-paper", "2", "--n-station", "2",
                      "--envelope-directions", "0"]) == 0
     data = json.loads((tmp_path / "poles.json").read_text())

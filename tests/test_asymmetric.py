@@ -24,12 +24,11 @@ from agents.warm_start import warm_start
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.observation import OBS_DIM, OBS_HIGH, OBS_NAMES
 from airship_gym.envs.vector import StationKeepingVectorEnv
-from tests.helpers import assert_acts_and_values_as_source
+from tests.helpers import TINY_PPO, assert_acts_and_values_as_source
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "agents" / "pretrained" / "ppo_station_keeping"
-TINY_HP = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
-           "policy": "AsymmetricMlpPolicy"}
+TINY_HP = {**TINY_PPO, "policy": "AsymmetricMlpPolicy"}
 
 
 def _steps(env, actions):

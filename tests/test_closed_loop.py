@@ -38,6 +38,7 @@ from airship_gym.analysis.linearize import linearize
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs.actions import action_to_physical, physical_to_action
 from airship_gym.envs.observation import I_PREV, observe64
+from tests.helpers import load_script
 
 DT = 0.1
 POLE_TOL = 1e-4
@@ -759,8 +760,6 @@ def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(de
     """The loop is simulated 300 s from the trim before its equilibrium is polished (the
     documented settling time): ``check_policy``'s default, in its report, and the default of
     ``scripts/closed_loop.py --settle``."""
-    import importlib.util
-    from pathlib import Path
 
     from agents.closed_loop import SETTLE_SECONDS
 
@@ -768,10 +767,7 @@ def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(de
     assert rep["settle_seconds"] == SETTLE_SECONDS == 300.0
     assert rep["cases"][0]["policy"]["status"] == "pass"
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "closed_loop.py"
-    spec = importlib.util.spec_from_file_location("closed_loop_script", path)
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("closed_loop")
     asked = {}
 
     class Asked(Exception):

@@ -22,8 +22,9 @@ from agents.warm_start import warm_start
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs import ROBUST_ENV_ID
+from tests.helpers import TINY_PPO
 
-TINY_HP = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2}
+TINY_HP = dict(TINY_PPO)
 
 
 def _stacked_model(k: int, env_id: str = ROBUST_ENV_ID, **hp_overrides):

@@ -10,7 +10,6 @@ that the input is accepted exactly when it lies inside.
 from __future__ import annotations
 
 import copy
-import importlib.util
 import io
 import math
 import re
@@ -29,6 +28,7 @@ from airship_gym.dynamics import AirshipModel, core
 from airship_gym.envs import StationKeepingEnv
 from airship_gym.envs.vector import StationKeepingVectorEnv
 from airship_gym.simulation.simulator import Simulator
+from tests.helpers import load_script
 
 ROOT = Path(__file__).resolve().parent.parent
 P0 = AirshipParams.as800()
@@ -360,14 +360,7 @@ def test_a_truncated_parameter_file_loads_whole_or_names_itself(tmp_path_factory
 
 
 # ---------------------------------------------------------------------------- scripts
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"fuzz_{name}", ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-CLOSED_LOOP = _script("closed_loop")
+CLOSED_LOOP = load_script("closed_loop")
 
 
 class _Work(Exception):

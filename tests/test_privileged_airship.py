@@ -24,12 +24,11 @@ from airship_gym import AirshipParams
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.sb3 import StationKeepingSB3VecEnv
 from airship_gym.envs.station_keeping import AIRSHIP_OBS_NAMES, N_AIRSHIP_OBS
-from tests.helpers import assert_acts_and_values_as_source
+from tests.helpers import TINY_PPO, assert_acts_and_values_as_source
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBUST = ROOT / "agents" / "pretrained" / "ppo_robust"
-TINY_HP = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2,
-           "policy": "AsymmetricMlpPolicy",
+TINY_HP = {**TINY_PPO, "policy": "AsymmetricMlpPolicy",
            "env_kwargs": {"sensor_noise": None, "privileged_airship": True}}
 
 

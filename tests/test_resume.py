@@ -7,7 +7,6 @@ per iteration, 4000 timesteps rounded up to 4096.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import logging
 import os
@@ -25,9 +24,10 @@ import pytest
 import yaml
 
 from agents.train_lib import find_checkpoint, train
+from tests.helpers import TINY_PPO, load_script
 
 ROOT = Path(__file__).resolve().parents[1]
-TINY_HP = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2}
+TINY_HP = dict(TINY_PPO)
 TINY = ["--set", "n_envs=4", "--set", "n_steps=64", "--set", "batch_size=64",
         "--set", "n_epochs=2", "--eval-every", "0", "--no-progress"]
 ROLLOUT = 256
@@ -46,10 +46,7 @@ def _train(run, resume=False, **kwargs):
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("train_script", ROOT / "scripts" / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("train")
 
 
 @pytest.fixture(scope="module")

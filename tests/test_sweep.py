@@ -360,21 +360,11 @@ def test_sweep_file_reads_as_the_block(tmp_path):
     assert load_sweep(tiny()).timesteps == 2048
 
 
-def _sweep_script():
-    import importlib.util
-
-    path = Path(__file__).resolve().parents[1] / "scripts" / "sweep.py"
-    spec = importlib.util.spec_from_file_location("sweep_script", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @needs_rliable
-def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys):
+def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys, script):
     import yaml
 
-    script = _sweep_script()
+    script = script("sweep")
     bad = tmp_path / "bad.yml"
     bad.write_text(yaml.safe_dump(tiny(resources={"cpu": -2})))
     with pytest.raises(SystemExit) as e:

@@ -4,7 +4,6 @@ script arguments checked before the work starts."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import pickle
 import re
@@ -37,6 +36,7 @@ from airship_gym.util.validation import (
     check_output_dir,
     check_real,
 )
+from tests.helpers import load_script
 
 ROOT = Path(__file__).resolve().parent.parent
 P0 = AirshipParams.as800()
@@ -708,11 +708,7 @@ def test_load_policy_arguments(spec, kw, exc, match):
 
 
 # ---------------------------------------------------------------------------- scripts
-def _script(name: str):
-    spec = importlib.util.spec_from_file_location(f"{name}_script", ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+_script = load_script
 
 
 def _no_work(*args, **kwargs):

@@ -21,10 +21,11 @@ from agents.train_lib import (
 )
 from agents.warm_start import resolve_source, warm_start
 from airship_gym.envs import ROBUST_ENV_ID
+from tests.helpers import TINY_PPO
 
 ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "agents" / "pretrained" / "ppo_station_keeping"
-TINY_HP = {"n_envs": 4, "n_steps": 64, "batch_size": 64, "n_epochs": 2}
+TINY_HP = dict(TINY_PPO)
 
 
 def _robust_model(**hp_overrides):
