@@ -10,6 +10,7 @@ that the input is accepted exactly when it lies inside.
 from __future__ import annotations
 
 import copy
+import inspect
 import io
 import math
 import re
@@ -406,7 +407,7 @@ from airship_gym.envs import ROBUST_ENV_ID  # noqa: E402
 from airship_gym.envs.sampling import OPTION_KEYS  # noqa: E402
 
 #: Every keyword argument of the env (``gym.make`` of ``v1`` takes them all).
-ENV_ARGS = [p for p in __import__("inspect").signature(StationKeepingEnv).parameters]
+ENV_ARGS = list(inspect.signature(StationKeepingEnv).parameters)
 #: Any value at all: numbers of every size and kind, strings, containers, objects.
 junk = st.one_of(
     not_a_number, st.integers(-10**30, 10**30), st.floats(allow_nan=True, allow_infinity=True),
@@ -765,6 +766,8 @@ def test_a_policy_spec_is_a_known_name_or_a_loadable_path_else_refused_naming_it
 
 
 # ---------------------------------------------------------------------------- sweep file
+from agents.sweep import SWEEP_KEYS  # noqa: E402
+
 SWEEP = {"set": {"n_envs": 4, "n_steps": 64, "batch_size": 128, "n_epochs": 1},
          "space": {"smoothness_coef": {"grid": [1.0]}}, "seeds": [1], "timesteps": 2048,
          "checkpoint_every": 512, "eval_every": 1024, "evaluation": {"suite": "smoke"},
@@ -785,9 +788,8 @@ sweep_value = mix(yaml_junk, st.sampled_from([
 
 
 @FUZZ
-@given(changes=st.dictionaries(st.sampled_from(sorted(
-    __import__("agents.sweep", fromlist=["SWEEP_KEYS"]).SWEEP_KEYS) + ["epochs", "seed"]),
-    sweep_value, min_size=1, max_size=2))
+@given(changes=st.dictionaries(st.sampled_from([*SWEEP_KEYS, "epochs", "seed"]), sweep_value,
+                               min_size=1, max_size=2))
 def test_a_sweep_file_is_read_whole_or_refused_naming_its_key(changes):
     """Any values of any keys of a sweep file (and unknown keys): ``load_sweep`` reads it (and
     the spec holds the values as given) or raises ``ValueError`` naming a key it was given,

@@ -7,6 +7,7 @@ worker killed mid-run, and on a two-node Ray cluster started here that loses a n
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import importlib.util
 import json
@@ -755,7 +756,7 @@ def _stop_processes_under(folder: str) -> None:
     for sig, wait in ((signal.SIGTERM, 15.0), (signal.SIGKILL, 5.0)):
         pids = _processes_under(folder)
         for pid in pids:
-            with __import__("contextlib").suppress(OSError):
+            with contextlib.suppress(OSError):
                 os.kill(pid, sig)
         deadline = time.monotonic() + wait
         while _processes_under(folder) and time.monotonic() < deadline:
@@ -843,7 +844,7 @@ def test_a_sweep_runs_on_a_token_authenticated_head_through_address(tmp_path):
         assert all(c["timesteps"] == 2048 for c in report["configurations"])
     finally:
         head.terminate()
-        with __import__("contextlib").suppress(subprocess.TimeoutExpired):
+        with contextlib.suppress(subprocess.TimeoutExpired):
             head.wait(timeout=30)
         _stop_processes_under(root)
         shutil.rmtree(root, ignore_errors=True)
