@@ -17,6 +17,7 @@ hooks:
 
 exclude_docs: |
   hooks/
+  results/**/*.md
   studies/*/trials/
   studies/*/**/run/
 
@@ -61,6 +62,7 @@ plugins:
             separate_signature: true
             signature_crossrefs: false
 
+
 nav:
   - Home: index.md
   - Environments:
@@ -73,6 +75,8 @@ nav:
       - Wind and turbulence: wind.md
       - Analysis: analysis.md
       - Sweeps: sweeps.md
+      - Trim feasibility: feasibility.md
+      - Model-predictive control: mpc.md
       - Agents: agents.md
       - Package layout: layout.md
       - Development and tests: testing.md
@@ -80,6 +84,7 @@ nav:
   - Studies:
       - studies/index.md
       - Mutation testing: studies/mutation-testing.md
+      - The README before the front door: studies/readme-before-the-front-door.md
       - "Sweep report: smoothness": studies/smoothness/report.md
       - "Sweep report: fast8": studies/fast8/report.md
       - "Sweep report: robust": studies/robust/report_suites.md

@@ -14,7 +14,8 @@ its horizontal and ``e_v`` its vertical part):
   spent; ``saturated``: fraction of steps with any actuator command at a bound, per actuator in
   ``saturated_by_actuator``; ``action_rate``: RMS change of the normalized command from one
   step to the next (over the seven actuators and the steps flown), which shows actuator oscillation
-  that barely moves the airship;
+  that barely moves the airship; ``vectoring_travel``: the vectoring command's travel per second
+  of flight (deg/s), what the servo is asked to turn;
 - ``terminated``: whether the episode ended early; ``return``: the sum of rewards;
 - ``feasibility``: the trim feasibility of the episode's airship in its mean wind
   (:attr:`agents.suites.EpisodeSpec.feasibility`: ``"feasible"``, ``"reversible_only"``,
@@ -49,6 +50,7 @@ METRICS = {
     "rms_horizontal_after30": "RMS horizontal after 30 s (m)",
     "thrust_Ns": "thrust impulse (N s)", "saturated": "saturated fraction",
     "action_rate": "command change per step (RMS)",
+    "vectoring_travel": "vectoring command travel (deg/s)",
     "termination_rate": "termination rate", "mean_return": "mean return",
 }
 
@@ -109,6 +111,8 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
     da2 = np.zeros(n)
     n_da = np.zeros(n)
     a_last = None
+    u_last = None
+    mu_travel = np.zeros(n)
     terminated = np.zeros(n, dtype=bool)
     diverged = np.zeros(n, dtype=bool)
     rec_states = [venv.states] if record else None
@@ -153,7 +157,9 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
         if a_last is not None:
             da2 += live * np.mean((a - a_last) ** 2, axis=1)
             n_da += live
+            mu_travel += live * np.abs(u[:, 2] - u_last[:, 2])
         a_last = a
+        u_last = u
         ret += live * rew
         steps += live
         ended = live & (term | trunc)
@@ -187,6 +193,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
             "rms_horizontal_after30": float(np.sqrt(np.mean(late_i**2))),
             "thrust_Ns": float(thrust[i]), "saturated": float(sat_any[i] / s),
             "action_rate": float(np.sqrt(da2[i] / max(1.0, n_da[i]))),
+            "vectoring_travel": float(np.degrees(mu_travel[i]) / (s * dt)),
             "saturated_by_actuator": dict(zip(ACTION_NAMES, (sat_each[i] / s).tolist(),
                                               strict=True)),
             "terminated": bool(terminated[i]), "diverged": bool(diverged[i]),
@@ -211,7 +218,7 @@ def summarize(episodes: Sequence[dict]) -> dict[str, float]:
         elif k == "mean_return":
             out[k] = float(np.mean([e["return"] for e in episodes]))
         else:
-            vals = np.array([e[k] for e in episodes], dtype=float)
+            vals = np.array([e.get(k, np.nan) for e in episodes], dtype=float)  # old files
             out[k] = float(np.nanmean(vals)) if np.isfinite(vals).any() else float("nan")
     out["episodes"] = len(episodes)
     return out
@@ -219,9 +226,13 @@ def summarize(episodes: Sequence[dict]) -> dict[str, float]:
 
 def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | None = None,
                              wind_max: float | None = None, progress: bool = True,
-                             envelope: float | None = None, feasibility: bool = True
-                             ) -> dict[str, Any]:
+                             envelope: float | None = None, feasibility: bool = True,
+                             workers: int = 1) -> dict[str, Any]:
     """Evaluate ``policy`` on a named suite; returns a JSON-ready report.
+
+    ``workers`` > 1 spreads the episodes over that many processes (the policy is pickled to
+    each; every episode is reset with its own seed, so the episodes are the same as in one
+    process): for a controller whose step costs milliseconds, such as the MPC.
 
     The report holds ``summary`` (means over all episodes), ``by_wind_bin`` (summary per bin
     with its edges in m/s and as a fraction of the holdable envelope) and ``episodes``. With
@@ -244,8 +255,7 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
         specs = with_feasibility(specs, env_kwargs.get("params"),
                                  randomize=bool(env_kwargs.get("randomize", False)),
                                  progress=progress)
-    res = run_episodes(policy, specs, env_kwargs=env_kwargs, progress=progress)
-    eps = res["episodes"]
+    eps = _run_spread(policy, specs, env_kwargs, progress, workers)
     n_bins = max(s.wind_bin for s in specs) + 1
     edges = wind_bins(wmax, n_bins)
     if envelope is None:
@@ -267,6 +277,39 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
     if feasibility:
         report.update(_feasibility_report(eps, limits, edges))
     return report
+
+
+def _run_chunk(policy, specs, env_kwargs) -> list[dict]:
+    return run_episodes(policy, specs, env_kwargs=env_kwargs)["episodes"]
+
+
+def _run_spread(policy, specs, env_kwargs, progress: bool, workers: int) -> list[dict]:
+    """Per-episode metrics in spec order, over ``workers`` processes."""
+    from airship_gym.util.validation import check_int
+
+    workers = check_int(workers, "workers", low=1)
+    if workers == 1 or len(specs) < 2:
+        return run_episodes(policy, specs, env_kwargs=env_kwargs, progress=progress)["episodes"]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    positions = [list(range(i, len(specs), workers)) for i in range(workers)]
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(workers, mp_context=ctx) as pool:
+        futures = [pool.submit(_run_chunk, policy, [specs[k] for k in pos], env_kwargs)
+                   for pos in positions if pos]
+        if progress:
+            from tqdm.auto import tqdm
+
+            for f in tqdm(futures, desc=f"{getattr(policy, 'name', 'policy')}: "
+                          f"{len(specs)} episodes on {workers} processes", unit="chunk"):
+                f.result()
+        results = [f.result() for f in futures]
+    eps: list = [None] * len(specs)
+    for pos, res in zip([p for p in positions if p], results, strict=True):
+        for k, e in zip(pos, res, strict=True):
+            eps[k] = e
+    return eps
 
 
 def _feasibility_report(eps: Sequence[dict], limits, edges) -> dict[str, Any]:

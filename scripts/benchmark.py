@@ -38,11 +38,41 @@ def _fresh(fn, *args, **kwargs):
         return pool.submit(fn, *args, **kwargs).result()
 
 
+def bench_mpc(variant: str = "oracle", episodes: int = 20, steps: int = 100) -> dict:
+    """Solve time per step of the MPC (median, p99, ms) and its whole control step, over
+    ``episodes`` episodes of ``small`` (every fifth) flown for ``steps`` steps as built, beside
+    the LQR's control step on the same episodes (a baseline measured in the same run)."""
+    import time
+
+    from agents.controllers.mpc import MPCController
+    from agents.eval_lib import run_episodes
+    from agents.lqr import LQRPolicy
+    from agents.suites import make_suite
+
+    specs = make_suite("small")[::max(1, 100 // episodes)][:episodes]
+    kw = {"actuators": True, "sensor_noise": True}
+    run_episodes(MPCController(variant), specs[:1], env_kwargs=kw, max_episode_steps=3)  # JIT
+    pol = MPCController(variant)
+    t0 = time.perf_counter()
+    run_episodes(pol, specs, env_kwargs=kw, max_episode_steps=steps)
+    wall = time.perf_counter() - t0
+    lqr = LQRPolicy.design()
+    t0 = time.perf_counter()
+    run_episodes(lqr, specs, env_kwargs=kw, max_episode_steps=steps)
+    wall_lqr = time.perf_counter() - t0
+    st = np.asarray(pol.solve_times) * 1e3
+    return {"solve_median_ms": float(np.median(st)), "solve_p99_ms": float(np.percentile(st, 99)),
+            "step_ms": 1e3 * wall / (episodes * steps),
+            "lqr_step_ms": 1e3 * wall_lqr / (episodes * steps),
+            "suite_small_s": wall / (episodes * steps) * 120_000, "failures": pol.failures}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="3 repeats instead of 7")
     ap.add_argument("--json", help="also write the figures to this JSON file")
     ap.add_argument("--no-training", action="store_true", help="skip the PPO throughput runs")
+    ap.add_argument("--no-mpc", action="store_true", help="skip the MPC solve-time runs")
     args = ap.parse_args(argv)
     rep = 3 if args.quick else 7
 
@@ -78,6 +108,12 @@ def main(argv=None) -> int:
                                f"batched (env: {100 * ours['env_share']:.0f} % of wall time)",
                                ours["fps"], ours["fps"] / base))
 
+    mpc_rows = []
+    if not args.no_mpc:
+        for variant in ("oracle", "deployable"):
+            m = _fresh(bench_mpc, variant)
+            mpc_rows.append((variant, m))
+
     print(f"airship_gym benchmark: Python {platform.python_version()}, numpy {np.__version__}, "
           f"numba {numba.__version__}, {os.cpu_count()} CPUs, "
           f"{numba.config.NUMBA_NUM_THREADS} numba threads; median of {rep} runs\n")
@@ -93,6 +129,15 @@ def main(argv=None) -> int:
             ratio_s = "1.00x (baseline)" if ratio is None else f"{ratio:.2f}x"
             print(f"| {what} | {_fmt(rate)} | {ratio_s} |")
         rows += [("training", w, r, q) for w, r, q in train_rows]
+    if mpc_rows:
+        print("\n| MPC (20 `small` episodes x 100 steps, as built) | QP solve median (ms) | "
+              "p99 (ms) | control step (ms/airship) | vs the LQR's step | `small` suite (s) |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for variant, m in mpc_rows:
+            print(f"| {variant} | {m['solve_median_ms']:.2f} | {m['solve_p99_ms']:.2f} | "
+                  f"{m['step_ms']:.2f} | {m['step_ms'] / m['lqr_step_ms']:.0f}x | "
+                  f"{m['suite_small_s']:.0f} |")
+            rows += [("mpc", f"{variant} control steps per second", 1e3 / m["step_ms"], None)]
     if args.json:
         payload = [{"group": g, "what": w, "rate": r, "ratio_to_baseline": q}
                    for g, w, r, q in rows]

@@ -36,6 +36,21 @@ from agents.train_lib import load_hyperparams, train
 QUICK_LEARNING_RATE = 3.0e-4
 
 
+CLOSING = """
+What this means. The first table scores each controller on the '{suite}' suite on the bare
+model (constant wind, ideal actuators and sensors): TWR5 after 30 s is the fraction of the
+episode, from 30 s on, that the airship spends within 5 m of the station (1.0: always). The
+short run is a few minutes of PPO; the shipped policies took about an hour each. The reference
+table places the shipped policies, the LQR and LQI against the model-predictive controller:
+the oracle (told the true state, airship and wind) is what a planner on the project's own
+model achieves, the deployable one sees what a policy sees. The closed-loop check linearizes
+each policy's loop at its equilibrium in each wind: "pass" means every mode decays and every
+oscillatory mode is damped to at least the handbook minimum; "no equilibrium" means the loop
+settles into a small limit cycle instead (its amplitude is reported). Read more in
+docs/benchmark.md (suites, protocol, the bound) and docs/closed-loop.md (the criteria).
+"""
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=float, default=6e6)
@@ -85,6 +100,12 @@ def main(argv=None) -> int:
         summaries[p.name] = rep["summary"]
         print(f"\n{p.name}:")
         print(summary_table(rep))
+    from reference_table import table as reference_table
+
+    print("\nThe benchmark's reference table (committed results files, actuators and sensors as "
+          "built; the MPC is not rerun here):\n")
+    print(reference_table())
+    print(CLOSING.format(suite=args.suite))
     print(f"done in {time.perf_counter() - t0:.0f} s; results in {out}/")
     return 0
 

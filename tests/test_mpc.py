@@ -197,3 +197,15 @@ def test_config_horizon():
     cfg = MPCConfig()
     assert cfg.stage_lengths().sum() == pytest.approx(14.1)
     assert list(cfg.substeps()) == [1] + [1] * 4 + [3] * 8
+
+
+def test_episodes_spread_over_processes_are_the_same_episodes():
+    from agents.eval_lib import evaluate_policy_on_suite
+    from agents.policies import load_policy
+
+    lqr = load_policy("lqr")
+    one = evaluate_policy_on_suite(lqr, "smoke", progress=False, feasibility=False)
+    two = evaluate_policy_on_suite(lqr, "smoke", progress=False, feasibility=False, workers=2)
+    assert one["episodes"] == two["episodes"]
+    with pytest.raises((TypeError, ValueError), match="workers"):
+        evaluate_policy_on_suite(lqr, "smoke", progress=False, feasibility=False, workers=0)

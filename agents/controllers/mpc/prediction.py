@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from airship_gym.dynamics import core
 
@@ -210,9 +210,12 @@ def _linearize_one(Xb, Vb, H, NSUB, wind, dist, P, form, aero, limits, A, B, C):
             C[k, i] = s
 
 
-@njit(parallel=True, **_JIT)
+@njit(**_JIT)
 def _linearize_batch(XB, VB, H, NSUB, W, D, PP, form, aero, LIM, A, B, C):
-    for e in prange(XB.shape[0]):
+    # serial: a parallel launch costs more than a batch of airships' stages (measured: 10 ms
+    # against 0.5 ms for one airship on a busy two-core machine); spread episodes over
+    # processes instead (``workers`` of the evaluation)
+    for e in range(XB.shape[0]):
         _linearize_one(XB[e], VB[e], H, NSUB, W[e], D[e], PP[e], form, aero, LIM[e], A[e],
                        B[e], C[e])
 

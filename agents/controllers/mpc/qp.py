@@ -188,6 +188,13 @@ class StageQP:
         self.u = np.asarray(hi, dtype=float)
         self._eq = np.zeros(self.m, dtype=bool)
         self._eq[:NX * (N + 1)] = True
+        # the equality and inequality blocks, each with its own map from the value list
+        self._blocks = []
+        for mask in (self._eq, ~self._eq):
+            sub = Acsc[mask]
+            sub.sort_indices()
+            self._blocks.append((sub.data.astype(np.int64) - 1, sub.indices, sub.indptr,
+                                 sub.shape))
         self.settings = settings
         self.solver = None
         self._ready = False
@@ -270,9 +277,9 @@ class StageQP:
         q = self._q_base.copy()
         q[self.nX:self.nX + NV] -= 2.0 * self._v_rate * np.asarray(v_prev)
         self.q = q
-        Ax = self._vals[self._perm]
-        Am = sp.csc_matrix((Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
         if self.backend == "osqp":
+            Ax = self._vals[self._perm]
+            Am = sp.csc_matrix((Ax, self.A.indices, self.A.indptr), shape=self.A.shape)
             if not self._ready:
                 import osqp
 
@@ -283,7 +290,8 @@ class StageQP:
                 self.solver.update(q=q, l=self.l, u=self.u, Ax=Ax)
             return
         eq = self._eq
-        Aeq, G = Am[eq], Am[~eq]
+        Aeq, G = (sp.csc_matrix((self._vals[p], ind, ptr), shape=shape)
+                  for p, ind, ptr, shape in self._blocks)
         if not self._ready:
             import piqp
 
