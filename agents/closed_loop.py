@@ -100,9 +100,11 @@ from airship_gym.envs.actions import action_to_physical, physical_to_action
 from airship_gym.envs.observation import OBS_NAMES, observe64
 from airship_gym.simulation.simulator import substeps_for
 
-__all__ = ["ClosedLoop", "WindCase", "default_sweep", "check_policy", "discrete_poles_to_s",
-           "SETTLE_SECONDS",
-           "participation", "memory_size", "analyse_loop", "damping_criterion", "summary_table",
+__all__ = ["ClosedLoop", "LoopBlocks", "WindCase", "default_sweep", "check_policy",
+           "discrete_poles_to_s", "SETTLE_SECONDS", "DECAY_RATE_MIN", "ZETA_MIN",
+           "HANDBOOK_MINIMA", "GAIN_MARGIN_REQUIRED", "GAIN_SCAN", "DELAY_MAX_STEPS",
+           "participation", "memory_size", "analyse_loop", "loop_matrix", "gain_margin",
+           "delay_margin", "modal_criteria", "damping_criterion", "summary_table",
            "plot_pole_maps"]
 
 #: A saturated command whose unclipped value lies less than this beyond the bound (normalized
@@ -118,6 +120,41 @@ MIN_AIRSHIP_SHARE = 0.1
 #: Time the loop is simulated from the open-loop trim before its equilibrium is polished, s.
 SETTLE_SECONDS = 300.0
 DIRECTIONS = {"headwind": 0.0, "quartering": 45.0, "crosswind": 90.0}
+
+# ----------------------------------------------------------------------------- the pass rule
+#: Every mode but a documented symmetry must decay: ``Re s <= -DECAY_RATE_MIN`` (1/s), a time
+#: constant of 100 s at most.
+DECAY_RATE_MIN = 0.01
+#: Every oscillatory mode must have a damping ratio of at least this: MIL-F-8785C 3.2.1.2,
+#: the phugoid's Level 1 minimum, the least demanding modal minimum of the handbook (the others,
+#: for comparison, in :data:`HANDBOOK_MINIMA`; why this one in ``docs/closed-loop.md``).
+ZETA_MIN = 0.04
+#: The handbook's other minima (MIL-F-8785C, Level 1 and category B unless said), reported
+#: for comparison, not judged: written for piloted aeroplanes, most of them are out of reach of
+#: an airship's pendulum modes near zero airspeed.
+HANDBOOK_MINIMA = {
+    "phugoid damping ratio (3.2.1.2, Level 1)": 0.04,
+    "short-period damping ratio (3.2.2.1.2, Level 1, category B: 0.30 to 2.00)": 0.30,
+    "Dutch roll damping ratio (3.3.1.1, Level 1, category B)": 0.08,
+    "Dutch roll zeta * omega_n, 1/s (3.3.1.1, Level 1, category B)": 0.15,
+    "Dutch roll damping ratio (3.3.1.1, Level 2)": 0.02,
+    "Dutch roll zeta * omega_n, 1/s (3.3.1.1, Level 2)": 0.05,
+    "roll-mode time constant, s, at most (3.3.1.2, Level 1, category B)": 1.4,
+    "spiral time to double amplitude, s, at least (3.3.1.3, Level 1, category B)": 20.0,
+}
+#: The gain margin asked for: the loop stays stable with its feedback scaled by any ``k`` in
+#: this interval (the classical 6 dB either way).
+GAIN_MARGIN_REQUIRED = (0.5, 2.0)
+#: The gain scan: from ``k = 1`` down to the first value and up to the second, in steps of
+#: :data:`GAIN_STEP`, each edge then bisected to :data:`GAIN_TOL`.
+GAIN_SCAN = (0.0, 4.0)
+GAIN_STEP = 0.01
+GAIN_TOL = 1e-6
+#: The delay scan: 0, 1, .., DELAY_MAX_STEPS extra whole steps of command delay.
+DELAY_MAX_STEPS = 20
+#: A discrete loop is stable when its spectral radius (the calm-air symmetry left out) is
+#: below ``1 - STABLE_TOL``.
+STABLE_TOL = 1e-9
 #: Degree of freedom of each airship state (state order of STATE_NAMES).
 AIRSHIP_DOFS = ("surge", "sway", "heave", "roll", "pitch", "heading") * 2
 N_ACT = len(ACTION_NAMES)
@@ -161,6 +198,18 @@ def discrete_poles_to_s(mu: np.ndarray, dt: float) -> np.ndarray:
     nz = np.abs(mu) > 0
     out[nz] = np.log(mu[nz]) / dt
     return out
+
+
+def _swing_period(y: np.ndarray, dt: float) -> float | None:
+    """Mean spacing of the upward crossings of ``y``'s mean, s (None with fewer than two, or
+    for a signal that does not move)."""
+    y = np.asarray(y, dtype=np.float64) - float(np.mean(y))
+    if not np.any(np.abs(y) > 1e-12):
+        return None
+    up = np.flatnonzero((y[:-1] < 0.0) & (y[1:] >= 0.0))
+    if len(up) < 2:
+        return None
+    return float((up[-1] - up[0]) / (len(up) - 1) * dt)
 
 
 def _damping(s: np.ndarray) -> np.ndarray:
@@ -375,6 +424,8 @@ class ClosedLoop:
         # half the peak-to-peak swing of each command over the same 100 s
         act = tail[:, nx:nx + N_ACT]
         action_amplitude = 0.5 * (act.max(axis=0) - act.min(axis=0))
+        period = _swing_period(act[:, int(np.argmax(action_amplitude))], self.dt) \
+            if len(act) > 2 else None
         res_settled = float(np.linalg.norm(self.residual(z_settled)))
         if not np.isfinite(res_settled):
             res_settled = math.inf
@@ -389,6 +440,7 @@ class ClosedLoop:
         return {"z": z, "residual": res_polished, "residual_settled": res_settled,
                 "drift_last_second": drift, "settle_amplitude": amplitude,
                 "settle_action_amplitude": action_amplitude.tolist(),
+                "settle_period": period,
                 "offset": float(np.linalg.norm(offset)), "offset_ned": offset.tolist(),
                 "diverged": diverged}
 
@@ -490,8 +542,9 @@ class ClosedLoop:
             Pi_o[np.abs(a_raw) >= 1.0, :] = 0.0
         return Pi_o, Pi_m, G_o, G_m
 
-    def jacobian(self, z) -> np.ndarray:
-        """``M = dz_{k+1} / dz_k`` (n x n) at ``z``: the blocks of the module notes."""
+    def jacobian_blocks(self, z) -> LoopBlocks:
+        """The blocks of ``M`` at ``z`` (:class:`LoopBlocks`): the plant step's, the
+        observation's and the policy's Jacobians, before they are put together."""
         x, a_prev, m = self.split(z)
         o = self.obs(x, a_prev)
         a, _ = self.controller(o, m)
@@ -510,19 +563,103 @@ class ClosedLoop:
         P_x = cdiff(lambda xx: self.phi(xx, a), x, 1e-6)
         P_a = cdiff(lambda aa: self.phi(x, aa), a, 1e-6)
         Pi_o, Pi_m, G_o, G_m = self.policy_jacobians(o, m)
-        nx, na = self.n_plant, N_ACT
-        ix, ia, im = slice(0, nx), slice(nx, nx + na), slice(nx + na, self.n)
-        M = np.zeros((self.n, self.n))
-        M[ix, ix] = P_x + P_a @ Pi_o @ O_x
-        M[ix, ia] = P_a @ Pi_o @ O_a
-        M[ix, im] = P_a @ Pi_m
-        M[ia, ix] = Pi_o @ O_x
-        M[ia, ia] = Pi_o @ O_a
-        M[ia, im] = Pi_m
-        M[im, ix] = G_o @ O_x
-        M[im, ia] = G_o @ O_a
-        M[im, im] = G_m
-        return M
+        return LoopBlocks(P_x, P_a, O_x, O_a, Pi_o, Pi_m, G_o, G_m)
+
+    def jacobian(self, z) -> np.ndarray:
+        """``M = dz_{k+1} / dz_k`` (n x n) at ``z``: the blocks of the module notes."""
+        return loop_matrix(self.jacobian_blocks(z))
+
+
+@dataclass(frozen=True)
+class LoopBlocks:
+    """The Jacobian blocks of one step of the loop at an equilibrium (module notes).
+
+    ``P_x`` (n_x x n_x), ``P_a`` (n_x x n_a): the plant step; ``O_x`` (n_o x n_x), ``O_a``
+    (n_o x n_a): the observation; ``Pi_o`` (n_a x n_o), ``Pi_m`` (n_a x n_m): the controller's
+    output; ``G_o`` (n_m x n_o), ``G_m`` (n_m x n_m): its memory update. Nothing here needs
+    the airship's sizes: :func:`loop_matrix` takes any consistent set (a scalar plant too).
+    """
+
+    P_x: np.ndarray
+    P_a: np.ndarray
+    O_x: np.ndarray
+    O_a: np.ndarray
+    Pi_o: np.ndarray
+    Pi_m: np.ndarray
+    G_o: np.ndarray
+    G_m: np.ndarray
+
+    def __post_init__(self):
+        for name in ("P_x", "P_a", "O_x", "O_a", "Pi_o", "Pi_m", "G_o", "G_m"):
+            v = np.asarray(getattr(self, name), dtype=np.float64)
+            if v.ndim != 2:
+                raise ValueError(f"LoopBlocks.{name} must be a 2-d array, got shape {v.shape}")
+            object.__setattr__(self, name, v)
+        nx, na = self.P_a.shape
+        no, nm = self.O_x.shape[0], self.G_m.shape[0]
+        want = {"P_x": (nx, nx), "O_x": (no, nx), "O_a": (no, na), "Pi_o": (na, no),
+                "Pi_m": (na, nm), "G_o": (nm, no), "G_m": (nm, nm)}
+        for name, shape in want.items():
+            if getattr(self, name).shape != shape:
+                raise ValueError(f"LoopBlocks.{name} must have shape {shape} (plant {nx}, "
+                                 f"action {na}, observation {no}, memory {nm}), got "
+                                 f"{getattr(self, name).shape}")
+
+    @property
+    def sizes(self) -> tuple[int, int, int]:
+        """``(n_x, n_a, n_m)``."""
+        return self.P_a.shape[0], self.P_a.shape[1], self.G_m.shape[0]
+
+
+def loop_matrix(blocks: LoopBlocks, gain: float = 1.0, delay: int = 0) -> np.ndarray:
+    """The one-step Jacobian of the loop, its controller output scaled by ``gain`` and the
+    command reaching the plant ``delay`` whole steps late.
+
+    ``gain`` multiplies the controller's output sensitivity (``Pi_o`` and ``Pi_m``: the
+    feedback scaled about the equilibrium, the memory update untouched); ``delay`` puts a shift
+    register between the controller and the plant, so that the plant steps on ``a_{k-d}``
+    while the observation still holds the controller's own last command ``a_{k-1}`` (as the
+    env's ``command_delay`` does). The state is ``(x, a_prev, m, a_{k-2}, .., a_{k-d})``:
+    ``d = 1`` reuses ``a_prev``, each further step adds ``n_a`` states. ``gain = 1, delay = 0``
+    is the loop's own ``M``.
+
+    Raises
+    ------
+    ValueError
+        For a non-finite gain or a delay that is not a non-negative int.
+    """
+    if not isinstance(blocks, LoopBlocks):
+        raise TypeError(f"blocks must be LoopBlocks, got {type(blocks).__name__}")
+    gain = float(gain)
+    if not math.isfinite(gain):
+        raise ValueError(f"gain must be finite, got {gain!r}")
+    if isinstance(delay, bool) or not isinstance(delay, (int, np.integer)) or delay < 0:
+        raise ValueError(f"delay must be a non-negative int of steps, got {delay!r}")
+    b = blocks
+    nx, na, nm = b.sizes
+    n = nx + na + nm + max(int(delay) - 1, 0) * na
+    ix, ia, im = slice(0, nx), slice(nx, nx + na), slice(nx + na, nx + na + nm)
+    act = np.zeros((na, n))  # d a_k in terms of d z_k
+    act[:, ix] = gain * (b.Pi_o @ b.O_x)
+    act[:, ia] = gain * (b.Pi_o @ b.O_a)
+    act[:, im] = gain * b.Pi_m
+    M = np.zeros((n, n))
+    M[ix, ix] = b.P_x
+    M[ia] = act
+    M[im, ix] = b.G_o @ b.O_x
+    M[im, ia] = b.G_o @ b.O_a
+    M[im, im] = b.G_m
+    if delay == 0:
+        M[ix] += b.P_a @ act
+    elif delay == 1:
+        M[ix, ia] += b.P_a
+    else:
+        reg = nx + na + nm  # a_{k-2} .. a_{k-d}, n_a each
+        M[reg:reg + na, ia] = np.eye(na)  # a_{k-2}' = a_{k-1}
+        for j in range(1, delay - 1):
+            M[reg + j * na:reg + (j + 1) * na, reg + (j - 1) * na:reg + j * na] = np.eye(na)
+        M[ix, reg + (delay - 2) * na:reg + (delay - 1) * na] += b.P_a
+    return M
 
 
 # ----------------------------------------------------------------------------- mode naming
@@ -579,7 +716,8 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = SETTLE_SECONDS,
     """Equilibrium, poles, modes, the open loop held there and the linearization check."""
     eq = loop.equilibrium(z0, settle_seconds)
     z = eq["z"]
-    M = loop.jacobian(z)
+    blocks = loop.jacobian_blocks(z)
+    M = loop_matrix(blocks)
     mu, vecs, P = participation(M)
     s = discrete_poles_to_s(mu, loop.dt)
     x, a, m = loop.split(z)
@@ -629,6 +767,7 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = SETTLE_SECONDS,
             "raw_action": None if raw is None else raw.tolist(),
             "clipped_observations": clipped_obs, "linearization_rms_error": errs[0],
             "linearization_rms_error_tenth": errs[1], "eigvecs": vecs, "M": M,
+            "blocks": blocks,
             "open_loop_held": held}
 
 
@@ -646,7 +785,8 @@ def _rotation_generator(z: np.ndarray, station) -> np.ndarray:
 
 def _mode_ref(row: dict | None) -> dict | None:
     return None if row is None else {"s": row["s"], "zeta": row["zeta"],
-                                     "participation": row["participation"]}
+                                     "wn": row.get("wn"), "dof": row.get("dof"),
+                                     "participation": row.get("participation")}
 
 
 def _least_damped(rows: list[dict], dof: str) -> dict | None:
@@ -698,52 +838,283 @@ def damping_criterion(dof: str, closed: list[dict], held: list[dict],
     return out
 
 
+def modal_criteria(modes: list[dict], decay_rate_min: float = DECAY_RATE_MIN,
+                   zeta_min: float = ZETA_MIN) -> list[dict[str, Any]]:
+    """The two judged criteria of the check on a loop's modes.
+
+    **decay**: every mode has ``Re s <= -decay_rate_min``; **damping**: every oscillatory mode
+    (``|Im s| > 1e-6`` rad/s) has ``zeta >= zeta_min``. Both bounds are inclusive.
+
+    Parameters
+    ----------
+    modes : list of dict
+        Mode rows (``s``, ``zeta``, ``wn``, ``dof``, ``oscillatory``) with the documented
+        symmetries already left out.
+    decay_rate_min, zeta_min : float
+        :data:`DECAY_RATE_MIN` and :data:`ZETA_MIN` unless told.
+
+    Returns
+    -------
+    list of dict
+        ``[decay, damping]``, each with ``name``, ``judged`` (True), ``threshold``, ``value``
+        (the slowest mode's real part; the least damped oscillation's damping ratio, None if
+        the loop has no oscillatory mode), ``mode`` (that mode), ``passed`` and ``reason``
+        (None if passed).
+    """
+    if not modes:
+        raise ValueError("modes must hold at least one mode row")
+    for name, v in (("decay_rate_min", decay_rate_min), ("zeta_min", zeta_min)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+    slow = max(modes, key=lambda r: r["s"][0])
+    re = float(slow["s"][0])
+    ok = re <= -decay_rate_min
+    decay = {"name": "decay", "judged": True, "threshold": -float(decay_rate_min),
+             "value": re, "mode": _mode_ref(slow), "passed": bool(ok),
+             "reason": None if ok else
+             (f"slowest mode ({slow['dof']}) has Re s = {re:.4f} 1/s, not <= "
+              f"{-decay_rate_min:g} (time constant {_time_constant(re)})")}
+    osc = [r for r in modes if r["oscillatory"]]
+    if not osc:
+        damping = {"name": "damping", "judged": True, "threshold": float(zeta_min),
+                   "value": None, "mode": None, "passed": True, "reason": None}
+    else:
+        low = min(osc, key=lambda r: r["zeta"])
+        z = float(low["zeta"])
+        ok = z >= zeta_min
+        damping = {"name": "damping", "judged": True, "threshold": float(zeta_min),
+                   "value": z, "mode": _mode_ref(low), "passed": bool(ok),
+                   "reason": None if ok else
+                   (f"least damped oscillation ({low['dof']}, {abs(low['s'][1]):.2f} rad/s) "
+                    f"has damping ratio {z:.3f}, not >= {zeta_min:g}")}
+    return [decay, damping]
+
+
+def _time_constant(re: float) -> str:
+    return "infinite: it does not decay" if re >= 0 else f"{-1.0 / re:.0f} s"
+
+
+def _radius(M: np.ndarray, sym: np.ndarray | None, sym_tol: float = 1e-6) -> float:
+    """Spectral radius of ``M``; with ``sym`` (a unit vector, zero-padded to ``M``'s size),
+    the one eigenvalue within ``sym_tol`` of 1 whose eigenvector lies along it is left out
+    (the calm-air heading symmetry, neutral at every gain and delay)."""
+    if sym is None:
+        return float(np.max(np.abs(np.linalg.eigvals(M))))
+    g = np.zeros(len(M))
+    g[:len(sym)] = sym
+    mu, V = np.linalg.eig(M)
+    drop = _symmetric_pole(mu, V, g, sym_tol)
+    keep = np.abs(np.delete(mu, drop)) if drop is not None else np.abs(mu)
+    return float(np.max(keep)) if keep.size else 0.0
+
+
+def _symmetric_pole(mu, V, g, sym_tol: float = 1e-6) -> int | None:
+    """Index of the symmetry's eigenvalue: of those within ``sym_tol`` of 1 whose eigenvector
+    lies along ``g`` (``|<g, v>| >= 0.99``, unit vectors), the one nearest 1. Only one: a
+    second such pole (a slow mode whose eigenvector is nearly the same turn, e.g. an undamped
+    yaw rate) is a mode of the loop, judged like any other."""
+    g = np.asarray(g) / np.linalg.norm(g)
+    best, out = math.inf, None
+    for k in np.flatnonzero(np.abs(mu - 1.0) < sym_tol):
+        if abs(np.vdot(g, V[:, k] / np.linalg.norm(V[:, k]))) >= 0.99 \
+                and abs(mu[k] - 1.0) < best:
+            best, out = abs(mu[k] - 1.0), int(k)
+    return out
+
+
+def _stable(M, sym) -> bool:
+    return _radius(M, sym) < 1.0 - STABLE_TOL
+
+
+def gain_margin(blocks: LoopBlocks, sym: np.ndarray | None = None, scan=GAIN_SCAN,
+                step: float = GAIN_STEP, tol: float = GAIN_TOL,
+                required=GAIN_MARGIN_REQUIRED) -> dict[str, Any]:
+    """The interval of feedback gains ``k`` about 1 over which the loop stays stable.
+
+    ``A(k)`` is :func:`loop_matrix` with the controller's output sensitivity scaled by ``k``
+    (``k = 1``: the loop itself). From ``k = 1`` the scan walks down to ``scan[0]`` and up to
+    ``scan[1]`` in steps of ``step`` until the loop turns unstable (spectral radius ``>= 1 -``
+    :data:`STABLE_TOL`, the symmetry ``sym`` left out), then bisects that step to ``tol``. An
+    unstable sliver narrower than ``step`` can be missed.
+
+    Returns
+    -------
+    dict
+        ``low``, ``high`` (the edges, None if the loop is unstable at ``k = 1``),
+        ``low_at_scan_limit`` / ``high_at_scan_limit`` (stable up to the scan's end: the
+        margin is at least that), ``low_db``, ``high_db`` (``20 log10 k``; None at ``k = 0``),
+        ``required``, ``covers_required`` (``low < required[0]`` and ``high > required[1]``),
+        ``scan``, ``step``, ``tol``.
+    """
+    if not isinstance(blocks, LoopBlocks):
+        raise TypeError(f"blocks must be LoopBlocks, got {type(blocks).__name__}")
+    lo, hi = (float(v) for v in scan)
+    if not (0.0 <= lo < 1.0 < hi and math.isfinite(hi)):
+        raise ValueError(f"scan must be (low, high) with 0 <= low < 1 < high, got {scan!r}")
+    if not (0 < step and 0 < tol < step):
+        raise ValueError(f"step and tol must satisfy 0 < tol < step, got {step!r}, {tol!r}")
+    r0, r1 = (float(v) for v in required)
+    out = {"required": [r0, r1], "scan": [lo, hi], "step": step, "tol": tol}
+
+    def stable(k):
+        return _stable(loop_matrix(blocks, gain=k), sym)
+
+    if not stable(1.0):
+        return {**out, "low": None, "high": None, "low_at_scan_limit": False,
+                "high_at_scan_limit": False, "low_db": None, "high_db": None,
+                "covers_required": False}
+
+    def edge(direction, limit):
+        k_in = 1.0
+        while True:
+            k = k_in + direction * step
+            if direction * (k - limit) >= 0:
+                if stable(limit):
+                    return limit, True
+                k_out = limit
+                break
+            if not stable(k):
+                k_out = k
+                break
+            k_in = k
+        while abs(k_out - k_in) > tol:
+            mid = 0.5 * (k_in + k_out)
+            if stable(mid):
+                k_in = mid
+            else:
+                k_out = mid
+        return 0.5 * (k_in + k_out), False
+
+    (k_lo, lo_lim), (k_hi, hi_lim) = edge(-1.0, lo), edge(1.0, hi)
+
+    def db(k):
+        return None if k <= 0 else 20.0 * math.log10(k)
+
+    return {**out, "low": float(k_lo), "high": float(k_hi), "low_at_scan_limit": lo_lim,
+            "high_at_scan_limit": hi_lim, "low_db": db(k_lo), "high_db": db(k_hi),
+            "covers_required": bool(k_lo < r0 and k_hi > r1)}
+
+
+def delay_margin(blocks: LoopBlocks, sym: np.ndarray | None = None,
+                 max_steps: int = DELAY_MAX_STEPS, dt: float = 0.1) -> dict[str, Any]:
+    """The largest number of extra whole steps of command delay the loop stays stable with.
+
+    :func:`loop_matrix` with ``delay = 0, 1, .., max_steps`` (a shift register between the
+    controller and the plant); the margin is the last ``d`` before the first unstable one
+    (so every delay up to it is stable).
+
+    Returns
+    -------
+    dict
+        ``steps`` (None if the loop itself is unstable), ``seconds`` (``steps * dt``),
+        ``first_unstable`` (None if none up to ``max_steps``), ``at_limit`` (stable up to
+        ``max_steps``: the margin is at least that), ``max_steps``.
+    """
+    if not isinstance(blocks, LoopBlocks):
+        raise TypeError(f"blocks must be LoopBlocks, got {type(blocks).__name__}")
+    if isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
+            or max_steps < 0:
+        raise ValueError(f"max_steps must be a non-negative int, got {max_steps!r}")
+    out = {"max_steps": int(max_steps), "dt": float(dt)}
+    for d in range(int(max_steps) + 1):
+        if not _stable(loop_matrix(blocks, delay=d), sym):
+            steps = d - 1 if d > 0 else None
+            return {**out, "steps": steps,
+                    "seconds": None if steps is None else round(steps * dt, 9),
+                    "first_unstable": d, "at_limit": False}
+    return {**out, "steps": int(max_steps), "seconds": round(max_steps * dt, 9),
+            "first_unstable": None,
+            "at_limit": True}
+
+
+def _comparison(closed: list[dict], held: list[dict], trim: list[dict]) -> list[dict]:
+    """Mode by mode: per airship degree of freedom, the least damped closed-loop mode against
+    the least damped open-loop one held at the equilibrium and at the trim (information)."""
+    rows = []
+    for dof in dict.fromkeys(AIRSHIP_DOFS):
+        c, h, t = (_least_damped(r, dof) for r in (closed, held, trim))
+        if c is None and h is None and t is None:
+            continue
+        rows.append({"dof": dof, "closed_loop": _mode_ref(c), "open_loop_held": _mode_ref(h),
+                     "open_loop_trim": _mode_ref(t),
+                     "better_damped_than_held": None if c is None or h is None
+                     else bool(c["zeta"] > h["zeta"]),
+                     "better_damped_than_trim": None if c is None or t is None
+                     else bool(c["zeta"] > t["zeta"])})
+    return rows
+
+
 def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
-             sym_tol: float = 1e-6) -> dict[str, Any]:
+             sym_tol: float = 1e-6, dt: float = 0.1) -> dict[str, Any]:
     s, mu, vecs = cl["s"], cl["mu"], cl["eigvecs"]
     symmetric = []
     unstable = []
     g = _rotation_generator(cl["z"], station)
-    for k in range(len(mu)):
-        if abs(mu[k] - 1.0) < sym_tol and case.speed == 0.0:
+    sym_vec = None
+    if case.speed == 0.0:  # one pole, the one nearest 1 of those along the turn of the scene
+        k = _symmetric_pole(mu, vecs, g, sym_tol)
+        if k is not None:
+            symmetric.append(k)
             v = vecs[:, k] / np.linalg.norm(vecs[:, k])
-            if abs(np.vdot(g, v)) >= 0.99:
-                symmetric.append(k)
-                continue
-        if not (s[k].real < 0):
-            unstable.append(k)
+            sym_vec = np.real(v * np.exp(-1j * np.angle(np.vdot(g, v))))
+    unstable = [k for k in range(len(mu)) if k not in symmetric and not (s[k].real < 0)]
     rows = cl["modes"]
     keep = [r for i, r in enumerate(rows) if i not in symmetric]
     max_real = max(r["s"][0] for r in keep)
     min_zeta = min(r["zeta"] for r in keep)
-    criteria = [{"name": "stability", "passed": not unstable, "max_real": float(max_real),
-                 "open_loop": None,
-                 "reason": f"{len(unstable)} pole(s) with Re s >= 0" if unstable else None}]
-    criteria += [damping_criterion(dof, keep, cl["open_loop_held"]["modes"], ol["modes"])
-                 for dof in ("pitch", "roll")]
-    reasons = [c["reason"] for c in criteria if not c["passed"]]
-    status = "pass" if all(c["passed"] for c in criteria) else "fail"
+    osc = [r["zeta"] for r in keep if r["oscillatory"]]
+    criteria = modal_criteria(keep)
+    equilibrium = cl["equilibrium"]["residual"] <= NO_EQUILIBRIUM
+    if equilibrium:
+        gm = gain_margin(cl["blocks"], sym_vec)
+        dm = delay_margin(cl["blocks"], sym_vec, dt=dt)
+    else:
+        gm = dm = None
+    criteria.append({"name": "gain margin", "judged": False, "margin": gm,
+                     "passed": None if gm is None else gm["covers_required"],
+                     "reason": None if gm is None or gm["covers_required"] else
+                     ("unstable at k = 1" if gm["low"] is None else
+                      f"stable for k in ({gm['low']:.3f}, {gm['high']:.3f}): does not cover "
+                      f"[{gm['required'][0]:g}, {gm['required'][1]:g}] (6 dB)")})
+    criteria.append({"name": "delay margin", "judged": False, "margin": dm,
+                     "passed": None, "reason": None})
+    # the former rule, for comparison: stability, and pitch and roll better damped than the
+    # open loop held at the equilibrium
+    old = [{"name": "stability", "passed": not unstable, "max_real": float(max_real),
+            "open_loop": None,
+            "reason": f"{len(unstable)} pole(s) with Re s >= 0" if unstable else None}]
+    old += [damping_criterion(dof, keep, cl["open_loop_held"]["modes"], ol["modes"])
+            for dof in ("pitch", "roll")]
+    judged = [c for c in criteria if c["judged"]]
+    reasons = [c["reason"] for c in judged if not c["passed"]]
+    status = "pass" if all(c["passed"] for c in judged) else "fail"
+    old_status = "pass" if all(c["passed"] for c in old) else "fail"
     held = [n for n in cl["saturated"] if n not in cl["saturated_at_edge"]]
     if held:
         reasons.append("held on a bound with margin (locally constant, the linearization "
                        "holds): " + ", ".join(held))
+    override = None
     if cl["saturated_at_edge"]:
-        status = "saturated"
+        override = "saturated"
         reasons.append("actuator(s) at the edge of a bound at the equilibrium: "
                        + ", ".join(cl["saturated_at_edge"]) + " (the linearization says nothing)")
     if cl["memory_saturated"]:
-        status = "saturated"
+        override = "saturated"
         reasons.append("controller memory on its clamp at the equilibrium (anti-windup "
                        "active): " + ", ".join(cl["memory_saturated"])
                        + " (the integral action there is lost)")
-    if cl["equilibrium"]["residual"] > NO_EQUILIBRIUM:
-        status = "no equilibrium"
+    if not equilibrium:
+        override = "no equilibrium"
         eq = cl["equilibrium"]
         swing = np.asarray(eq["settle_action_amplitude"])
         k = int(np.argmax(swing))
+        period = eq.get("settle_period")
         reasons.append(f"the loop does not settle: residual {eq['residual']:.1e}, still moving "
                        f"{eq['settle_amplitude']:.2f} m about its mean over the last 100 s, "
-                       f"commands swinging by up to +/-{swing[k]:.3f} ({ACTION_NAMES[k]})")
+                       f"commands swinging by up to +/-{swing[k]:.3f} ({ACTION_NAMES[k]})"
+                       + (f", period {period:.1f} s" if period is not None else ""))
+    if override is not None:
+        status = old_status = override
     if symmetric:
         reasons.append("heading symmetry of calm air: one pole at s = 0 (turning the scene "
                        "about the station)")
@@ -756,8 +1127,57 @@ def _verdict(case: WindCase, cl: dict, ol: dict, station=(0.0, 0.0, 0.0),
                        f"input moves (controllable rank {ol['controllable_rank']} of {n}"
                        + (", trim on " + ", ".join(ol["saturated"]) if ol["saturated"] else "")
                        + "): no feedback smooth there can make this wind pass")
-    return {"status": status, "max_real": float(max_real), "min_zeta": float(min_zeta),
-            "symmetry_poles": len(symmetric), "criteria": criteria, "reasons": reasons}
+    out = {"status": status, "max_real": float(max_real), "min_zeta": float(min_zeta),
+           "min_zeta_oscillatory": float(min(osc)) if osc else None,
+           "symmetry_poles": len(symmetric), "criteria": criteria,
+           "gain_margin": gm, "delay_margin": dm,
+           "open_loop_comparison": _comparison(keep, cl["open_loop_held"]["modes"],
+                                               ol["modes"]),
+           "old_rule": {"status": old_status, "criteria": old,
+                        "rule": "every pole Re s < 0, and the least damped pitch (roll) mode "
+                                "better damped than the open loop's held at the equilibrium"},
+           "reasons": reasons}
+    out["meaning"] = meaning(out)
+    return out
+
+
+def meaning(v: dict[str, Any]) -> str:
+    """One line in plain words of a verdict (the ``meaning`` of a report entry)."""
+    st = v["status"]
+    crit = {c["name"]: c for c in v["criteria"]}
+    gm, dm = v.get("gain_margin"), v.get("delay_margin")
+    if st == "no equilibrium":
+        return ("the loop never comes to rest here: it keeps moving (see the amplitude and "
+                "period), so no pole says anything")
+    dec, dam = crit["decay"], crit["damping"]
+    if dec["passed"] and dam["passed"]:
+        head = ("stable and damped: every disturbance dies out within "
+                f"{-1.0 / dec['value']:.0f} s (time constant)" if math.isfinite(dec["value"])
+                else "stable and damped")
+        if dam["value"] is not None:
+            head += f", the least damped oscillation has damping ratio {dam['value']:.2f}"
+    elif dec["value"] >= 0:
+        head = (f"unstable: a {dec['mode']['dof']} mode grows (Re s = {dec['value']:+.3f} 1/s)")
+    elif not dec["passed"]:
+        head = (f"too slow: a {dec['mode']['dof']} mode decays with a time constant of "
+                f"{-1.0 / dec['value']:.0f} s (more than 100 s)")
+        if not dam["passed"]:
+            head += f", and an oscillation is damped only {dam['value']:.3f}"
+    else:
+        head = (f"too lightly damped: the {dam['mode']['dof']} oscillation at "
+                f"{abs(dam['mode']['s'][1]):.2f} rad/s has damping ratio {dam['value']:.3f} "
+                f"(< {ZETA_MIN:g})")
+    if gm is not None and gm["low"] is not None:
+        hi = f">= {gm['high']:g}" if gm["high_at_scan_limit"] else f"{gm['high']:.2f}"
+        tail = (f"; stays stable with its feedback scaled from {gm['low']:.2f} to {hi}"
+                + (" (covers 6 dB)" if gm["covers_required"] else " (less than 6 dB)"))
+        if dm is not None and dm["steps"] is not None:
+            tail += (f" and with {'at least ' if dm['at_limit'] else 'up to '}{dm['steps']} "
+                     f"extra steps ({dm['seconds']:.1f} s) of command delay")
+        head += tail
+    if st == "saturated":
+        head = "at a bound (see the notes), so this is indicative only: " + head
+    return head
 
 
 def _describe(model: AirshipModel) -> dict[str, Any]:
@@ -839,15 +1259,37 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
     with _one_torch_thread():
         out = [_check_case(case, policy, lqr, model, dt, settle_seconds, loop_class)
                for case in it]
-    statuses = [e["policy"]["status"] for e in out]
     return {"policy": getattr(policy, "name", "policy"), "dt": dt,
             "settle_seconds": float(settle_seconds), "model": _describe(model), "cases": out,
-            "state_names": list(STATE_NAMES), "summary": {
-                "passed": statuses.count("pass"), "failed": statuses.count("fail"),
-                "saturated": statuses.count("saturated"),
-                "no_equilibrium": statuses.count("no equilibrium"), "winds": len(out),
-                "all_pass": all(s in ("pass", "saturated") for s in statuses)
-                and statuses.count("pass") > 0}}
+            "state_names": list(STATE_NAMES), "criteria": criteria_description(),
+            "summary": summarize([e["policy"] for e in out])}
+
+
+def criteria_description() -> dict[str, Any]:
+    """The pass rule and the margins as the report records them."""
+    return {"decay_rate_min": DECAY_RATE_MIN, "zeta_min": ZETA_MIN,
+            "zeta_min_source": "MIL-F-8785C 3.2.1.2, phugoid, Level 1",
+            "gain_margin_required": list(GAIN_MARGIN_REQUIRED), "gain_scan": list(GAIN_SCAN),
+            "delay_max_steps": DELAY_MAX_STEPS, "handbook_minima": dict(HANDBOOK_MINIMA),
+            "rule": f"pass: every mode but the calm-air heading symmetry has Re s <= "
+                    f"-{DECAY_RATE_MIN:g} 1/s and every oscillatory mode has damping ratio >= "
+                    f"{ZETA_MIN:g}; the gain margin (feedback scaled by k) and the delay "
+                    "margin (extra whole steps of command delay) are reported beside it"}
+
+
+def summarize(entries: list[dict]) -> dict[str, Any]:
+    """Counts over report entries (one controller's, one per wind)."""
+    statuses = [e["status"] for e in entries]
+    old = [e.get("old_rule", {}).get("status") for e in entries]
+    passed = [e for e in entries if e["status"] == "pass"]
+    return {"passed": statuses.count("pass"), "failed": statuses.count("fail"),
+            "saturated": statuses.count("saturated"),
+            "no_equilibrium": statuses.count("no equilibrium"), "winds": len(entries),
+            "passed_with_6db": sum(bool((e.get("gain_margin") or {}).get("covers_required"))
+                                   for e in passed),
+            "old_rule_passed": old.count("pass"),
+            "all_pass": all(s in ("pass", "saturated") for s in statuses)
+            and statuses.count("pass") > 0}
 
 
 def _check_case(case, policy, lqr, model, dt, settle_seconds, loop_class) -> dict[str, Any]:
@@ -867,7 +1309,7 @@ def _check_case(case, policy, lqr, model, dt, settle_seconds, loop_class) -> dic
         loop = loop_class(pol, model, wind, dt=dt)
         z0 = loop.initial_state(ol["trim_state"], ol["trim_action"])
         cl = analyse_loop(loop, z0, settle_seconds)
-        v = _verdict(case, cl, ol)
+        v = _verdict(case, cl, ol, station=loop.station, dt=dt)
         x, a, m = loop.split(cl["z"])
         held = cl["open_loop_held"]
         entry[name] = {"poles": _cplx(cl["s"]), "modes": cl["modes"],
@@ -892,8 +1334,11 @@ def _cplx(v) -> list[list[float]]:
     return [[float(c.real) if np.isfinite(c.real) else -1e9, float(c.imag)] for c in v]
 
 
-def _crit_cell(p: dict, name: str) -> str:
-    c = next((c for c in p.get("criteria", []) if c["name"] == name), None)
+def _old_cell(p: dict, dof: str) -> str:
+    """The former rule's ``dof`` damping comparison: closed-loop mode against the open loop
+    held at the equilibrium."""
+    old = p.get("old_rule", {}).get("criteria", [])
+    c = next((c for c in old if c["name"] == f"{dof} damping"), None)
     if c is None:
         return "-"
     cm, om = c["closed_loop_mode"], c["open_loop_mode"]
@@ -904,27 +1349,88 @@ def _crit_cell(p: dict, name: str) -> str:
             f"{'' if c['passed'] else ' FAIL'}")
 
 
+def _gain_cell(gm: dict | None) -> str:
+    if gm is None:
+        return "-"
+    if gm["low"] is None:
+        return "unstable at 1"
+    lo = f"{gm['low']:.2f}" + ("" if not gm["low_at_scan_limit"] else " (scan end)")
+    hi = (f">= {gm['high']:g}" if gm["high_at_scan_limit"] else f"{gm['high']:.2f}")
+    return f"{lo} - {hi}"
+
+
+def _delay_cell(dm: dict | None) -> str:
+    if dm is None:
+        return "-"
+    if dm["steps"] is None:
+        return "unstable at 0"
+    return (">= " if dm["at_limit"] else "") + f"{dm['steps']} ({dm['seconds']:.1f} s)"
+
+
+def _crit_value(p: dict, name: str) -> str:
+    c = next((c for c in p.get("criteria", []) if c["name"] == name), None)
+    if c is None:
+        return "-"
+    if c["value"] is None:
+        return "no oscillation"
+    m = c["mode"] or {}
+    if name == "decay":
+        cell = f"{c['value']:.3f} ({m.get('dof')})"
+    else:
+        cell = f"{c['value']:.3f} ({m.get('dof')}, {abs(m['s'][1]):.2f} rad/s)"
+    return cell + ("" if c["passed"] else " FAIL")
+
+
+#: The columns of :func:`summary_table`.
+TABLE_COLUMNS = ("wind", "status", f"slowest mode Re s (1/s), <= -{DECAY_RATE_MIN:g}",
+                 f"least damped oscillation zeta, >= {ZETA_MIN:g}", "gain margin k", "6 dB",
+                 "delay margin, steps",
+                 "old rule", "old: pitch CL vs OL held", "old: roll CL vs OL held",
+                 "offset (m)", "residual", "lin. error (tenth)", "LQR status", "meaning",
+                 "notes")
+#: What the table says, in one line (printed under it).
+TABLE_LEGEND = (
+    f"Pass: every mode but the calm-air heading symmetry decays with Re s <= "
+    f"-{DECAY_RATE_MIN:g} 1/s (time constant <= {1 / DECAY_RATE_MIN:.0f} s) and every "
+    f"oscillatory mode has damping ratio >= {ZETA_MIN:g} (MIL-F-8785C phugoid, Level 1). "
+    f"Gain margin: the range of k, the controller's feedback scaled by k about the "
+    f"equilibrium, over which the loop stays stable (6 dB: it covers "
+    f"[{GAIN_MARGIN_REQUIRED[0]:g}, {GAIN_MARGIN_REQUIRED[1]:g}]). Delay margin: the extra "
+    f"whole steps of command delay it stays stable with (up to {DELAY_MAX_STEPS}). Old rule "
+    "(information): every pole stable and pitch and roll better damped than the open loop "
+    "held at the equilibrium.")
+
+
 def summary_table(report: dict) -> str:
-    """Markdown table: one row per wind; the damping columns give the closed-loop mode each
-    criterion used (damping, pole) against the open loop held at the equilibrium."""
-    lines = ["| wind | status | max Re s (1/s) | min damping | pitch damping: CL mode vs OL "
-             "| roll damping: CL mode vs OL | offset (m) | residual | lin. error (tenth) | "
-             "LQR max Re s | notes |",
-             "|---|---|---:|---:|---|---|---:|---:|---:|---:|---|"]
+    """Markdown table: one row per wind, the columns :data:`TABLE_COLUMNS`: the status by the
+    pass rule, the values of its two criteria, the gain and delay margins, the former rule's
+    verdict and comparisons (information), the equilibrium's offset and residual, the
+    linearization error, the LQR's status, a plain-words meaning and the reasons; then the
+    counts and :data:`TABLE_LEGEND`."""
+    lines = ["| " + " | ".join(TABLE_COLUMNS) + " |",
+             "|---|---|---|---|---|---|---|---|---|---|---:|---:|---:|---|---|---|"]
     for e in report["cases"]:
         p = e["policy"]
         lq = e.get("lqr")
+        gm = p.get("gain_margin")
+        six = "-" if gm is None else ("yes" if gm["covers_required"] else "no")
         lines.append(
-            f"| {e['direction']} {e['speed']:g} m/s | {p['status']} | {p['max_real']:.3f} | "
-            f"{p['min_zeta']:.3f} | {_crit_cell(p, 'pitch damping')} | "
-            f"{_crit_cell(p, 'roll damping')} | {p['offset']:.2f} | {p['residual']:.1e} | "
+            f"| {e['direction']} {e['speed']:g} m/s | {p['status']} | "
+            f"{_crit_value(p, 'decay')} | {_crit_value(p, 'damping')} | {_gain_cell(gm)} | "
+            f"{six} | {_delay_cell(p.get('delay_margin'))} | "
+            f"{p.get('old_rule', {}).get('status', '-')} | {_old_cell(p, 'pitch')} | "
+            f"{_old_cell(p, 'roll')} | {p['offset']:.2f} | {p['residual']:.1e} | "
             f"{p['linearization_rms_error']:.1e} ({p['linearization_rms_error_tenth']:.1e}) | "
-            f"{'-' if lq is None else format(lq['max_real'], '.3f')} | "
+            f"{'-' if lq is None else lq['status']} | {p.get('meaning', '-')} | "
             f"{'; '.join(p['reasons']) or '-'} |")
     s = report["summary"]
     lines.append("")
-    lines.append(f"{s['passed']} pass, {s['failed']} fail, {s['saturated']} saturated, "
-                 f"{s.get('no_equilibrium', 0)} without equilibrium, of {s['winds']} winds.")
+    lines.append(f"{s['passed']} pass ({s.get('passed_with_6db', 0)} of them with 6 dB of gain "
+                 f"margin), {s['failed']} fail, {s['saturated']} saturated, "
+                 f"{s.get('no_equilibrium', 0)} without equilibrium, of {s['winds']} winds; "
+                 f"the old rule passed {s.get('old_rule_passed', '-')}.")
+    lines.append("")
+    lines.append(TABLE_LEGEND)
     return "\n".join(lines) + "\n"
 
 
