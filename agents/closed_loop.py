@@ -59,14 +59,25 @@ The check
 5. verifies the linearization against small perturbations simulated on the nonlinear loop (1 deg
    of pitch with 0.1 m/s of sway, and a tenth of that: a right Jacobian makes the error shrink).
 
-Criteria (each reported with what it compared; one that cannot be evaluated fails, with its
-reason): **stability**, every closed-loop pole has ``Re s < 0`` except the heading symmetry of
-calm air (an eigenvalue ``mu = 1`` along the rotation of the whole scene about the station,
-heading and position offset together; reported as a symmetry); **pitch damping** and **roll
-damping**, the least damped closed-loop mode named pitch (roll) is better damped than the
-least damped open-loop one, the open loop taken *at the closed-loop equilibrium with u\\*
-held* (the same operating point; the comparison with the trim's open loop is reported beside
-it, not judged). Where an actuator sits at the edge of a bound at ``z*`` (a clipped action,
+The pass rule (``docs/closed-loop.md``; the constants in one place below): every closed-loop
+mode except the heading symmetry of calm air (an eigenvalue ``mu = 1`` along the rotation of
+the whole scene about the station, heading and position offset together; one pole, reported as
+a symmetry) **decays** with ``Re s <= -DECAY_RATE_MIN`` (0.01 1/s: a time constant of 100 s
+at most), and every oscillatory mode is **damped** with ``zeta >= ZETA_MIN`` (0.04, the
+phugoid's Level 1 minimum of MIL-F-8785C 3.2.1.2, the least demanding modal minimum of the
+handbook). Reported beside it, not judged: the **gain margin**, the interval of ``k`` about 1
+over which the loop stays stable (spectral radius below 1) with the controller's output
+sensitivity ``Pi_o, Pi_m`` scaled by ``k`` (:func:`loop_matrix`, :func:`gain_margin`; whether
+it covers ``[0.5, 2]``, the classical 6 dB); the **delay margin**, the largest number of extra
+whole steps of command delay, a shift register between the controller and the plant, that
+keeps it stable (:func:`delay_margin`); both work on the loop's own Jacobian blocks
+(:class:`LoopBlocks`), so they hold for controllers with memory and plant-side states alike.
+The **former rule** (every pole ``Re s < 0``, and the least damped mode named pitch (roll)
+better damped than the least damped open-loop one, the open loop taken *at the closed-loop
+equilibrium with u\\* held*) is reported as ``old_rule``, and the open loop is compared mode
+by mode (``open_loop_comparison``: per degree of freedom, the least damped closed-loop mode
+against the open loop held at the equilibrium and at the trim): information, not judged.
+Where an actuator sits at the edge of a bound at ``z*`` (a clipped action,
 engines off) the loop is not differentiable and the linearization says nothing; where a
 memory state sits on its clamp (``memory_bounds``: anti-windup active) the policy has lost
 that integral action. Such winds are reported as saturated, not passed or failed.
@@ -796,7 +807,7 @@ def _least_damped(rows: list[dict], dof: str) -> dict | None:
 
 def damping_criterion(dof: str, closed: list[dict], held: list[dict],
                       trim: list[dict]) -> dict[str, Any]:
-    """The ``dof`` damping criterion of the check.
+    """The ``dof`` damping criterion of the former rule (reported as ``old_rule``, not judged).
 
     The least damped closed-loop mode named ``dof`` must be better damped than the least
     damped one of the open loop at the same equilibrium with its command held; the comparison
@@ -1237,8 +1248,12 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
         degree of freedom, participation), the open loop at their equilibrium with the command
         held, the equilibrium (state, action, memory, offset, residual), saturated actuators
         and memory states, clipped observations, the linearization error against the
-        nonlinear loop, each criterion with the modes it compared, and the verdict with its
-        reasons.
+        nonlinear loop, each criterion with the modes it compared (``criteria``: decay and
+        damping, judged; gain margin and delay margin, reported), ``gain_margin``,
+        ``delay_margin``, ``open_loop_comparison`` (mode by mode), ``old_rule`` (the former
+        rule's verdict and criteria), the verdict with its reasons and a one-line
+        ``meaning``; the report's ``criteria`` records the pass rule and its sources, its
+        ``summary`` the counts (:func:`summarize`).
     """
     model = AirshipModel() if model is None else model
     if not isinstance(model, AirshipModel):

@@ -538,31 +538,51 @@ def test_closed_loop_linearization_predicts_the_nonlinear_loop(lqr_3ms):
     assert np.asarray(e["equilibrium_state"])[4] == pytest.approx(0.0419, abs=1e-3)
 
 
-def test_the_summary_table_gives_each_criterion_its_own_modes(lqr_3ms):
-    """The row of the LQR at 3 m/s: the pitch column shows the pitch criterion's closed-loop
-    mode against its open-loop one, the roll column the roll criterion's (the two differ:
-    pitch 0.84 rad/s, roll 2.2 rad/s), then the offset, residual and linearization error."""
-    from agents.closed_loop import summary_table
+def test_the_summary_table_gives_the_criteria_margins_and_the_former_rule(lqr_3ms):
+    """The row of the LQR at 3 m/s: the status by the pass rule, the slowest mode's real part
+    and the least damped oscillation (the values its two criteria judged), the gain and delay
+    margins, and the former rule's verdict with its pitch and roll comparisons (closed-loop
+    mode against the open loop held at the equilibrium; the two differ: pitch 0.84 rad/s,
+    roll 2.2 rad/s), then the offset, residual and linearization error. (The former rule was
+    the pass rule until the modal minima replaced it; its cells are information now.)"""
+    from agents.closed_loop import TABLE_COLUMNS, summary_table
 
     p = lqr_3ms["cases"][0]["policy"]
     crit = {c["name"]: c for c in p["criteria"]}
+    old = {c["name"]: c for c in p["old_rule"]["criteria"]}
 
     def cell(c):
         cm, om = c["closed_loop_mode"], c["open_loop_mode"]
         return (f"{cm['zeta']:.3f} ({cm['s'][0]:.2f}{cm['s'][1]:+.2f}j) vs {om['zeta']:.3f}"
                 + ("" if c["passed"] else " FAIL"))
 
-    pitch, roll = crit["pitch damping"], crit["roll damping"]
+    pitch, roll = old["pitch damping"], old["roll damping"]
     assert abs(pitch["closed_loop_mode"]["s"][1]) == pytest.approx(0.84, abs=0.05)
     assert abs(roll["closed_loop_mode"]["s"][1]) == pytest.approx(2.23, abs=0.05)
+    # the criteria's values are the slowest pole and the least damped oscillation
+    osc = [r for r in p["modes"] if r["oscillatory"]]
+    assert crit["decay"]["value"] == p["max_real"] < -0.01
+    assert crit["damping"]["value"] == min(r["zeta"] for r in osc) == p["min_zeta_oscillatory"]
+    dm = crit["delay margin"]["margin"]
+    gm = crit["gain margin"]["margin"]
+    assert gm is p["gain_margin"] and dm is p["delay_margin"]
     lines = summary_table(lqr_3ms).splitlines()
     cells = [c.strip() for c in lines[2].strip("|").split("|")]
-    assert len(cells) == 11 == len(lines[0].strip("|").split("|"))
+    assert len(cells) == len(TABLE_COLUMNS) == len(lines[0].strip("|").split("|")) == 16
     assert cells[:2] == ["headwind 3 m/s", "pass"]
-    assert cells[2] == f"{p['max_real']:.3f}" and cells[3] == f"{p['min_zeta']:.3f}"
-    assert cells[4] == cell(pitch) and cells[5] == cell(roll) and cells[4] != cells[5]
-    assert cells[6] == f"{p['offset']:.2f}" and cells[7] == f"{p['residual']:.1e}"
-    assert lines[-1] == "1 pass, 0 fail, 0 saturated, 0 without equilibrium, of 1 winds."
+    assert cells[2] == f"{p['max_real']:.3f} ({crit['decay']['mode']['dof']})"
+    m = crit["damping"]["mode"]
+    assert cells[3] == f"{m['zeta']:.3f} ({m['dof']}, {abs(m['s'][1]):.2f} rad/s)"
+    assert cells[4] == f"{gm['low']:.2f} - " + (f">= {gm['high']:g}" if gm["high_at_scan_limit"]
+                                                 else f"{gm['high']:.2f}")
+    assert cells[5] == ("yes" if gm["covers_required"] else "no")
+    assert cells[6] == f"{dm['steps']} ({dm['seconds']:.1f} s)"
+    assert cells[7] == p["old_rule"]["status"] == "pass"
+    assert cells[8] == cell(pitch) and cells[9] == cell(roll) and cells[8] != cells[9]
+    assert cells[10] == f"{p['offset']:.2f}" and cells[11] == f"{p['residual']:.1e}"
+    assert cells[14] == p["meaning"] and p["meaning"].startswith("stable and damped")
+    assert lines[-3] == ("1 pass (1 of them with 6 dB of gain margin), 0 fail, 0 saturated, 0 "
+                         "without equilibrium, of 1 winds; the old rule passed 1.")
 
 
 def test_closed_loop_is_the_same_for_every_wind_direction(lqr):
@@ -598,7 +618,10 @@ def test_a_loop_that_keeps_moving_is_reported_with_its_command_swing():
     assert e["residual"] > 0.1
     np.testing.assert_allclose(e["settle_action_amplitude"][2], 0.5, rtol=0, atol=1e-9)
     assert [e["settle_action_amplitude"][k] for k in (0, 1, 3, 4, 5, 6)] == [0.0] * 6
-    assert any("swinging by up to +/-0.500 (vectoring)" in r for r in e["reasons"])
+    # the command flips every step: one upward crossing of its mean every 0.2 s
+    assert e["settle_period"] == pytest.approx(0.2, abs=1e-12)
+    assert any("swinging by up to +/-0.500 (vectoring), period 0.2 s" in r for r in e["reasons"])
+    assert e["gain_margin"] is None and e["delay_margin"] is None  # no equilibrium to scale
 
 
 class _RawCommand:
