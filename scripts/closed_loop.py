@@ -22,6 +22,8 @@ every windy point passes or is saturated.
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import shlex
 import sys
 
@@ -88,6 +90,17 @@ def check_args(ap: argparse.ArgumentParser, args):
     return model
 
 
+def rounded(obj, digits: int = 6):
+    """``obj`` with every finite float rounded to ``digits`` significant digits (``--compact``)."""
+    if isinstance(obj, float):
+        return float(f"{obj:.{digits}g}") if math.isfinite(obj) else obj
+    if isinstance(obj, dict):
+        return {k: rounded(v, digits) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [rounded(v, digits) for v in obj]
+    return obj
+
+
 def directions(text: str) -> dict:
     """``--directions``: comma-separated names of :data:`agents.closed_loop.DIRECTIONS`."""
     names = [t.strip() for t in str(text).split(",") if t.strip()]
@@ -125,6 +138,9 @@ def main(argv=None) -> int:
                     help="fly the as-built actuators in the loop (the policy's own env "
                          "settings otherwise)")
     ap.add_argument("--no-plot", action="store_true", help="write no pole map")
+    ap.add_argument("--compact", action="store_true",
+                    help="write the JSON on one line with 6 significant digits (a third of "
+                         "the size; for reports kept in the repository)")
     ap.add_argument("--out", default="results/closed_loop")
     args = ap.parse_args(argv)
     command = "python scripts/closed_loop.py " + shlex.join(
@@ -146,7 +162,11 @@ def main(argv=None) -> int:
                       for k, v in env_kwargs.items()}
     report["airship"] = args.airship
     report["command"] = command
-    atomic_write_json(f"{args.out}/closed_loop.json", report)
+    if args.compact:
+        atomic_write_text(f"{args.out}/closed_loop.json",
+                          json.dumps(rounded(report), separators=(",", ":")) + "\n")
+    else:
+        atomic_write_json(f"{args.out}/closed_loop.json", report)
     table = summary_table(report)
     atomic_write_text(f"{args.out}/closed_loop.md",
                       f"Made by `{command}` (controller {report['policy']}, airship "

@@ -312,3 +312,77 @@ def test_the_symmetry_is_left_out_of_the_margins():
     want = max_stable_delay(lambda d: np.r_[1.0, -1.2, np.zeros(d - 1), 0.8] if d else
                             [1.0, -0.4])
     assert delay_margin(B, sym=e0)["steps"] == want
+
+
+# ----------------------------------------------------------------------------- scripts
+def _script(name):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_script", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_script_checks_directions_and_named_airships(capsys, tmp_path):
+    """``--directions`` takes names of DIRECTIONS only; ``--airship`` is a whole airship of
+    the mismatch suite (10 % heavy, a_z x 1.1 for ``heavy_az+``) and refuses a second
+    heaviness on top."""
+    script = _script("closed_loop")
+    assert list(script.directions("headwind, crosswind")) == ["headwind", "crosswind"]
+    assert script.directions("crosswind") == {"crosswind": 90.0}
+    for bad in ("north", "", ","):
+        with pytest.raises(ValueError, match="--directions must be"):
+            script.directions(bad)
+    for argv, msg in ((["--directions", "north"], "--directions must be"),
+                      (["--airship", "heavy_az+", "--heaviness", "0.1"], "is a whole airship")):
+        with pytest.raises(SystemExit):
+            script.main([*argv, "--out", str(tmp_path / "o")])
+        assert msg in capsys.readouterr().err
+    import argparse
+
+    args = argparse.Namespace(airship="heavy_az+", heaviness=0.0, a_z_scale=1.0,
+                              formulation="kirchhoff")
+    p, base = script.model_from(args).params, AirshipModel().params
+    assert p.heaviness == pytest.approx(0.10, abs=1e-12)
+    assert p.a_z == pytest.approx(1.1 * base.a_z, rel=1e-12)
+    assert script.rounded({"a": [1.23456789, 2], "b": -math.inf}) == {"a": [1.23457, 2],
+                                                                      "b": -math.inf}
+
+
+def test_the_summary_counts_windy_points_and_takes_the_narrowest_margins(tmp_path):
+    """Three windy points and calm air: two pass (gain intervals (0.3, 4+) and (0.6, 1.5),
+    delay margins 5 and 2), one fails without margins; the summary counts the windy ones, takes
+    the interval every point covers, (0.6, 1.5), and the smallest delay, 2."""
+    import json
+
+    def entry(status, zeta, real, gm, dm, old="pass"):
+        return {"status": status, "min_zeta_oscillatory": zeta, "max_real": real,
+                "gain_margin": gm, "delay_margin": dm, "old_rule": {"status": old}}
+
+    def gmr(lo, hi, at=False):
+        return {"low": lo, "high": hi, "high_at_scan_limit": at,
+                "covers_required": lo < 0.5 and hi > 2.0}
+
+    cases = [{"speed": 0.0, "policy": entry("saturated", None, 0.0, None, None, "saturated")},
+             {"speed": 1.0, "policy": entry("pass", 0.05, -0.02, gmr(0.3, 4.0, True),
+                                            {"steps": 5})},
+             {"speed": 2.0, "policy": entry("pass", 0.2, -0.05, gmr(0.6, 1.5), {"steps": 2},
+                                            old="fail")},
+             {"speed": 3.0, "policy": entry("no equilibrium", 0.01, 0.3, None, None,
+                                            "no equilibrium")}]
+    report = {"policy": "lqi", "airship": "nominal", "cases": cases, "command": "c"}
+    (tmp_path / "lqi" / "nominal").mkdir(parents=True)
+    (tmp_path / "lqi" / "nominal" / "closed_loop.json").write_text(json.dumps(report))
+    mod = _script("closed_loop_summary")
+    r = mod.row(report)
+    assert (r["winds"], r["pass"], r["no_equilibrium"], r["pass_6db"], r["old_pass"]) \
+        == (3, 2, 1, 1, 1)
+    assert r["calm"] == "saturated" and r["min_zeta"] == 0.05 and r["max_real"] == -0.02
+    assert (r["gain_low"], r["gain_high"], r["delay_min"]) == (0.6, 1.5, 2)
+    assert mod.main([str(tmp_path)]) == 0
+    text = (tmp_path / "summary.md").read_text()
+    assert "| lqi | nominal | 2 (1) of 3 | 0 | 0 | 1 | 1 | saturated | 0.050 | -0.020 | " \
+        "0.60 - 1.50 | 2 |" in text
