@@ -902,7 +902,7 @@ def modal_criteria(modes: list[dict], decay_rate_min: float = DECAY_RATE_MIN,
 
 
 def _time_constant(re: float) -> str:
-    return "infinite: it does not decay" if re >= 0 else f"{-1.0 / re:.0f} s"
+    return "infinite: it does not decay" if re >= 0 else f"{-1.0 / re:.3g} s"
 
 
 def _radius(M: np.ndarray, sym: np.ndarray | None, sym_tol: float = 1e-6) -> float:
@@ -1182,7 +1182,9 @@ def meaning(v: dict[str, Any]) -> str:
         hi = f">= {gm['high']:g}" if gm["high_at_scan_limit"] else f"{gm['high']:.2f}"
         tail = (f"; stays stable with its feedback scaled from {gm['low']:.2f} to {hi}"
                 + (" (covers 6 dB)" if gm["covers_required"] else " (less than 6 dB)"))
-        if dm is not None and dm["steps"] is not None:
+        if dm is not None and dm["steps"] == 0:
+            tail += f", but not with one extra step ({dm['dt']:g} s) of command delay"
+        elif dm is not None and dm["steps"] is not None:
             tail += (f" and with {'at least ' if dm['at_limit'] else 'up to '}{dm['steps']} "
                      f"extra steps ({dm['seconds']:.1f} s) of command delay")
         head += tail

@@ -386,3 +386,38 @@ def test_the_summary_counts_windy_points_and_takes_the_narrowest_margins(tmp_pat
     text = (tmp_path / "summary.md").read_text()
     assert "| lqi | nominal | 2 (1) of 3 | 0 | 0 | 1 | 1 | saturated | 0.050 | -0.020 | " \
         "0.60 - 1.50 | 2 |" in text
+
+
+def test_the_meaning_line_says_the_verdict_and_the_margins_in_words():
+    """A pass at Re s = -0.02 (time constant 50 s), the least damped oscillation 0.12, gain
+    interval (0.45, 1.04) and no extra step of delay; a fail on a heave oscillation damped
+    0.028 at 1.09 rad/s."""
+    from agents.closed_loop import meaning
+
+    def verdict(status, modes, gm, dm):
+        return {"status": status, "criteria": modal_criteria(rows_named(modes)),
+                "gain_margin": gm, "delay_margin": dm}
+
+    def rows_named(modes):
+        out = []
+        for dof, s in modes:
+            out += _mode_rows(np.array(s, dtype=complex), np.ones((1, len(s))), [dof])
+        return out
+
+    gm = {"low": 0.45, "high": 1.04, "high_at_scan_limit": False, "covers_required": False}
+    dm = {"steps": 0, "seconds": 0.0, "at_limit": False, "dt": 0.1}
+    z = 0.12
+    v = verdict("pass", [("roll", pair(z, 3.84)), ("sway", [-0.02])], gm, dm)
+    assert meaning(v) == ("stable and damped: every disturbance dies out within 50 s (time "
+                          "constant), the least damped oscillation has damping ratio 0.12; "
+                          "stays stable with its feedback scaled from 0.45 to 1.04 (less than "
+                          "6 dB), but not with one extra step (0.1 s) of command delay")
+    v = verdict("fail", [("heave", pair(0.028, 1.09)), ("sway", [-0.02])],
+                dict(gm, low=0.3, high=4.0, high_at_scan_limit=True, covers_required=True),
+                dict(dm, steps=7, seconds=0.7))
+    assert meaning(v) == ("too lightly damped: the heave oscillation at 1.09 rad/s has damping "
+                          "ratio 0.028 (< 0.04); stays stable with its feedback scaled from "
+                          "0.30 to >= 4 (covers 6 dB) and with up to 7 extra steps (0.7 s) of "
+                          "command delay")
+    v["status"] = "no equilibrium"
+    assert meaning(v).startswith("the loop never comes to rest here")

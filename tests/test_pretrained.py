@@ -125,12 +125,20 @@ def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(r
 def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
     """``check_policy`` without a ``loop_class`` flies the policy's own training env: for the
     robust policy the actuator lags (7) and the integrator (3) join the airship (12) and the
-    previous action (7), 29 poles; in a 4 m/s crosswind it passes, as its committed report
-    says."""
+    previous action (7), 29 poles. In a 4 m/s crosswind it passed the former rule, as its
+    committed report says, and fails the modal minimum: a heave oscillation at 1.09 rad/s is
+    damped 0.028 (< 0.04); its loop stays stable only for feedback gains up to 1.01 and with
+    no extra step of command delay (docs/closed-loop.md)."""
     rep = check_policy(robust, default_sweep(4.0, 4.0)[-1:], settle_seconds=900.0)
     p = rep["cases"][0]["policy"]
     assert len(p["poles"]) == 29 and len(p["equilibrium_state"]) == 22
-    assert p["status"] == "pass", p["reasons"]
+    assert p["old_rule"]["status"] == "pass", p["reasons"]
+    assert p["status"] == "fail"
+    damping = next(c for c in p["criteria"] if c["name"] == "damping")
+    assert damping["mode"]["dof"] == "heave" and not damping["passed"]
+    assert damping["value"] == pytest.approx(0.028, abs=0.002)
+    assert abs(damping["mode"]["s"][1]) == pytest.approx(1.09, abs=0.02)
+    assert p["gain_margin"]["high"] < 1.05 and p["delay_margin"]["steps"] == 0
     committed = (ROBUST / "closed_loop_nominal.md").read_text()
     assert "| crosswind 4 m/s | pass |" in committed
 
