@@ -43,8 +43,8 @@ def test_shipped_policy_keeps_station_on_the_smoke_suite(policy):
 def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
     """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
     keeps wandering about the station (the engines cannot push backwards, and at the calm hover
-    no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passes
-    at every windy point, 1 to 5 m/s, every criterion evaluated."""
+    no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passed
+    the former rule at every windy point, 1 to 5 m/s, every criterion evaluated."""
     rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
     for case in rep["cases"]:
         p = case["policy"]
@@ -59,14 +59,23 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
         assert p["linearization_rms_error"] < 0.2  # 4.9 % at 2.5 m/s, 8.6 % at 5 m/s
         assert p["linearization_rms_error_tenth"] < 0.25 * p["linearization_rms_error"]
         assert p["saturated"] == []
-        # every criterion was evaluated (a mode named pitch and one named roll on both sides)
-        assert [c["name"] for c in p["criteria"]] == ["stability", "pitch damping",
-                                                      "roll damping"]
-        assert all(c["passed"] for c in p["criteria"]), p["criteria"]
+        assert [c["name"] for c in p["criteria"]] == ["decay", "damping", "gain margin",
+                                                      "delay margin"]
+        assert p["max_real"] <= -0.01 and p["min_zeta_oscillatory"] >= 0.04
+        # stable about its own gain, but not over 6 dB: at most 1.32 (docs/closed-loop.md),
+        # and at least one extra step of command delay
+        gm = p["gain_margin"]
+        assert gm["low"] < 1.0 < gm["high"] < 2.0 and not gm["covers_required"]
+        assert p["delay_margin"]["steps"] >= 1
+        # the former rule (every criterion evaluated: a mode named pitch and one named roll
+        # on both sides) passes too
+        old = p["old_rule"]["criteria"]
+        assert [c["name"] for c in old] == ["stability", "pitch damping", "roll damping"]
+        assert all(c["passed"] for c in old), old
         if case["speed"] == 5.0:
             # the slow pitch-heave pair: stable at the symmetric trim, unstable at the
-            # policy's own equilibrium with its command held (the one the criterion uses)
-            pitch = p["criteria"][1]
+            # policy's own equilibrium with its command held (the one the former rule used)
+            pitch = old[1]
             assert pitch["open_loop_trim_mode"]["s"][0] < 0 < pitch["open_loop_mode"]["s"][0]
     shipped = json.loads((FOLDER / "closed_loop.json").read_text())
     by_speed = {(c["direction"], c["speed"]): c["policy"] for c in shipped["cases"]}
