@@ -421,3 +421,43 @@ def test_the_meaning_line_says_the_verdict_and_the_margins_in_words():
                           "command delay")
     v["status"] = "no equilibrium"
     assert meaning(v).startswith("the loop never comes to rest here")
+
+
+@pytest.mark.slow
+def test_the_shipped_default_s_margins_are_what_its_nonlinear_loop_does():
+    """The shipped default at its 5 m/s equilibrium (its own loop: actuator lags and
+    integrator): the linear margins end at k = 1.04 and at d = 0; flown on the nonlinear loop
+    for 300 s from 0.5 deg of pitch, it returns with its own gain (5e-7 of state deviation) and
+    with 0.9 of it, but keeps swinging with 1.1 of it (0.28) and with one extra step of command
+    delay (0.06) (docs/closed-loop.md)."""
+    from agents.closed_loop import _open_loop, analyse_loop
+    from agents.env_loop import env_loop_class
+    from agents.policies import load_policy
+
+    pol = load_policy("robust")
+    model = AirshipModel()
+    wind = np.array([-5.0, 0.0, 0.0])
+    ol = _open_loop(model, wind)
+    loop = env_loop_class(pol.env_kwargs)(pol, model, wind)
+    cl = analyse_loop(loop, loop.initial_state(ol["trim_state"], ol["trim_action"]), 900.0)
+    gm, dm = gain_margin(cl["blocks"]), delay_margin(cl["blocks"])
+    assert gm["high"] == pytest.approx(1.038, abs=0.002) and dm["steps"] == 0
+    z = cl["z"]
+    nx = loop.n_plant
+    a_star = loop.split(z)[1]
+
+    def final_deviation(k, d, steps=3000):
+        x, prev, reg = z[:nx].copy(), a_star.copy(), [a_star.copy()] * d
+        x[4] += math.radians(0.5)
+        dev = []
+        for _ in range(steps):
+            a = np.clip(a_star + k * (loop.controller(loop.obs(x, prev))[0] - a_star), -1, 1)
+            reg.append(a)
+            x, prev = loop.phi(x, reg.pop(0)), a
+            dev.append(np.linalg.norm(x[:12] - z[:12]))
+        return max(dev[-500:])
+
+    assert final_deviation(1.0, 0) < 1e-5
+    assert final_deviation(0.9, 0) < 1e-3
+    assert final_deviation(1.1, 0) > 0.05
+    assert final_deviation(1.0, 1) > 0.01
