@@ -1186,7 +1186,8 @@ def meaning(v: dict[str, Any]) -> str:
             tail += f", but not with one extra step ({dm['dt']:g} s) of command delay"
         elif dm is not None and dm["steps"] is not None:
             tail += (f" and with {'at least ' if dm['at_limit'] else 'up to '}{dm['steps']} "
-                     f"extra steps ({dm['seconds']:.1f} s) of command delay")
+                     f"extra step{'' if dm['steps'] == 1 else 's'} ({dm['seconds']:.1f} s) of "
+                     "command delay")
         head += tail
     if st == "saturated":
         head = "at a bound (see the notes), so this is indicative only: " + head
