@@ -43,8 +43,8 @@ def test_shipped_policy_keeps_station_on_the_smoke_suite(policy):
 def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
     """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
     keeps wandering about the station (the engines cannot push backwards, and at the calm hover
-    no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passes
-    at every windy point, 1 to 5 m/s, every criterion evaluated."""
+    no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passed
+    the former rule at every windy point, 1 to 5 m/s, every criterion evaluated."""
     rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
     for case in rep["cases"]:
         p = case["policy"]
@@ -59,14 +59,23 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
         assert p["linearization_rms_error"] < 0.2  # 4.9 % at 2.5 m/s, 8.6 % at 5 m/s
         assert p["linearization_rms_error_tenth"] < 0.25 * p["linearization_rms_error"]
         assert p["saturated"] == []
-        # every criterion was evaluated (a mode named pitch and one named roll on both sides)
-        assert [c["name"] for c in p["criteria"]] == ["stability", "pitch damping",
-                                                      "roll damping"]
-        assert all(c["passed"] for c in p["criteria"]), p["criteria"]
+        assert [c["name"] for c in p["criteria"]] == ["decay", "damping", "gain margin",
+                                                      "delay margin"]
+        assert p["max_real"] <= -0.01 and p["min_zeta_oscillatory"] >= 0.04
+        # stable about its own gain, but not over 6 dB: at most 1.32 (docs/closed-loop.md),
+        # and at least one extra step of command delay
+        gm = p["gain_margin"]
+        assert gm["low"] < 1.0 < gm["high"] < 2.0 and not gm["covers_required"]
+        assert p["delay_margin"]["steps"] >= 1
+        # the former rule (every criterion evaluated: a mode named pitch and one named roll
+        # on both sides) passes too
+        old = p["old_rule"]["criteria"]
+        assert [c["name"] for c in old] == ["stability", "pitch damping", "roll damping"]
+        assert all(c["passed"] for c in old), old
         if case["speed"] == 5.0:
             # the slow pitch-heave pair: stable at the symmetric trim, unstable at the
-            # policy's own equilibrium with its command held (the one the criterion uses)
-            pitch = p["criteria"][1]
+            # policy's own equilibrium with its command held (the one the former rule used)
+            pitch = old[1]
             assert pitch["open_loop_trim_mode"]["s"][0] < 0 < pitch["open_loop_mode"]["s"][0]
     shipped = json.loads((FOLDER / "closed_loop.json").read_text())
     by_speed = {(c["direction"], c["speed"]): c["policy"] for c in shipped["cases"]}
@@ -125,12 +134,20 @@ def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(r
 def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
     """``check_policy`` without a ``loop_class`` flies the policy's own training env: for the
     robust policy the actuator lags (7) and the integrator (3) join the airship (12) and the
-    previous action (7), 29 poles; in a 4 m/s crosswind it passes, as its committed report
-    says."""
+    previous action (7), 29 poles. In a 4 m/s crosswind it passed the former rule, as its
+    committed report says, and fails the modal minimum: a heave oscillation at 1.09 rad/s is
+    damped 0.028 (< 0.04); its loop stays stable only for feedback gains up to 1.01 and with
+    no extra step of command delay (docs/closed-loop.md)."""
     rep = check_policy(robust, default_sweep(4.0, 4.0)[-1:], settle_seconds=900.0)
     p = rep["cases"][0]["policy"]
     assert len(p["poles"]) == 29 and len(p["equilibrium_state"]) == 22
-    assert p["status"] == "pass", p["reasons"]
+    assert p["old_rule"]["status"] == "pass", p["reasons"]
+    assert p["status"] == "fail"
+    damping = next(c for c in p["criteria"] if c["name"] == "damping")
+    assert damping["mode"]["dof"] == "heave" and not damping["passed"]
+    assert damping["value"] == pytest.approx(0.028, abs=0.002)
+    assert abs(damping["mode"]["s"][1]) == pytest.approx(1.09, abs=0.02)
+    assert p["gain_margin"]["high"] < 1.05 and p["delay_margin"]["steps"] == 0
     committed = (ROBUST / "closed_loop_nominal.md").read_text()
     assert "| crosswind 4 m/s | pass |" in committed
 
