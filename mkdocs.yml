@@ -76,6 +76,7 @@ nav:
       - Analysis: analysis.md
       - Sweeps: sweeps.md
       - Trim feasibility: feasibility.md
+      - Closed-loop check: closed-loop.md
       - Model-predictive control: mpc.md
       - Agents: agents.md
       - Package layout: layout.md

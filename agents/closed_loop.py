@@ -1263,8 +1263,12 @@ def check_policy(policy, cases: list[WindCase] | None = None, model: AirshipMode
         raise ValueError(f"model must be an AirshipModel, got {type(model).__name__}")
     if loop_class is None:
         from .env_loop import env_loop_class
+        from .policies import observation_kwargs
 
-        loop_class = env_loop_class(getattr(policy, "env_kwargs", None))
+        # what the policy observes (a v1 policy without its config.yml still gets the
+        # integrator's loop), then what it was trained with
+        loop_class = env_loop_class({**observation_kwargs(policy),
+                                     **(getattr(policy, "env_kwargs", None) or {})})
     cases = cases if cases is not None else default_sweep()
     for c in cases:
         if not isinstance(c, WindCase):

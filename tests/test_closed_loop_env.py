@@ -130,3 +130,33 @@ def test_each_env_state_alone_gets_the_env_loop(trim, option, value, n_plant):
         rep = check_policy(pol, [WindCase(3.0, "headwind", tuple(WIND))], model=model,
                            settle_seconds=1.0)
         assert len(rep["cases"][0]["policy"]["poles"]) == 12 + 3 + 7
+
+
+
+def test_a_v1_policy_without_its_config_gets_the_integrators_loop(monkeypatch):
+    """A policy that acts on 24 entries (v0's 21 and the integrator's 3) but carries no
+    training config (a run folder without config.yml) is given the loop with the integrator."""
+    import agents.env_loop as env_loop
+    from agents.closed_loop import check_policy
+
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def record(kwargs):
+        seen.append(dict(kwargs or {}))
+        raise Stop
+
+    class V1Stub:
+        name = "v1-stub"
+        obs_dim = 24
+        env_kwargs: dict = {}
+
+        def act(self, obs):
+            raise AssertionError("not reached")
+
+    monkeypatch.setattr(env_loop, "env_loop_class", record)
+    with pytest.raises(Stop):
+        check_policy(V1Stub())
+    assert seen == [{"integrator": True}]

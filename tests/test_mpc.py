@@ -196,7 +196,7 @@ def test_registry_and_load_policy():
 def test_config_horizon():
     cfg = MPCConfig()
     assert cfg.stage_lengths().sum() == pytest.approx(14.1)
-    assert list(cfg.substeps()) == [1] + [1] * 4 + [3] * 8
+    assert list(cfg.substeps()) == [1] + [2] * 4 + [6] * 8  # substeps of at most 0.25 s
 
 
 def test_episodes_spread_over_processes_are_the_same_episodes():
@@ -209,3 +209,14 @@ def test_episodes_spread_over_processes_are_the_same_episodes():
     assert one["episodes"] == two["episodes"]
     with pytest.raises((TypeError, ValueError), match="workers"):
         evaluate_policy_on_suite(lqr, "smoke", progress=False, feasibility=False, workers=0)
+
+
+def test_rollouts_tell_the_oracle_the_truth_and_its_plan_starts_there():
+    """The rollout loop gives the oracle the true state: its plan's first state is the env's
+    state before each step (checked on the last step)."""
+    from agents.rollout_lib import rollout
+
+    pol = make_controller("mpc-oracle")
+    r = rollout(pol, seed=4, wind_ned=(-3.0, 0.0, 0.0), max_episode_steps=30)
+    assert len(r["actions"]) == 30 and not r["terminated"]
+    np.testing.assert_allclose(pol._episodes[0].X[0], r["states"][-2], atol=1e-12)

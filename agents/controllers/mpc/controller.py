@@ -64,7 +64,7 @@ class MPCConfig:
 
     stages: tuple = (0.5,) * 4 + (1.5,) * 8
     first_stage: float = 0.1
-    substep: float = 0.5
+    substep: float = 0.25
     max_angle_deg: float = 25.0
     #: Surface rate limit used as a constraint (deg/s; the fin servos' rate in the data file).
     fin_rate_deg: float = 100.0

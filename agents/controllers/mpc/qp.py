@@ -33,6 +33,9 @@ class Weights:
     rate: np.ndarray
     slack_linear: float = 1e3
     slack_quadratic: float = 1e4
+    #: Price input changes per second of the stage (``D / h``, the integral of the squared
+    #: rate; the default) or per change (``D``; its closed loop chattered in 4-5 m/s of wind).
+    rate_per_second: bool = True
 
 
 class StageQP:
@@ -212,18 +215,19 @@ class StageQP:
         q = np.zeros(self.nz)
         for k in range(1, N):
             diag[k * NX:(k + 1) * NX] = Qd * H[k - 1]
-        # inputs: R h_k on v_k; each change v_k - v_{k-1} costs D (per change, not per second:
-        # a cost per second would make a change cheaper on the long late stages, and the plan
-        # would put it off forever)
+        # inputs: R h_k on v_k; each change v_k - v_{k-1} costs D / h_k (rate_per_second, the
+        # integral of the squared rate) or D (per change: a change is then no cheaper on the
+        # long late stages than now)
+        Dk = [Dd / H[k] if weights.rate_per_second else Dd for k in range(N)]
         for k in range(N):
             s = self.nX + k * NV
-            diag[s:s + NV] += Rd * H[k] + Dd
+            diag[s:s + NV] += Rd * H[k] + Dk[k]
             if k + 1 < N:
-                diag[s:s + NV] += Dd
+                diag[s:s + NV] += Dk[k + 1]
         off = np.zeros(self.nz)  # coupling v_k, v_{k+1}: -D
         for k in range(N - 1):
             s = self.nX + k * NV
-            off[s:s + NV] = -Dd
+            off[s:s + NV] = -Dk[k + 1]
         diag[self.nX + self.nV:] = weights.slack_quadratic
         Pm = sp.diags(diag, format="csc")
         Pm = Pm + sp.diags(off[:-NV], NV, shape=(self.nz, self.nz), format="csc")
@@ -239,7 +243,7 @@ class StageQP:
         q[self.nX + self.nV:] = weights.slack_linear
         self._q_base = q
         self.set_input_reference(v_ref)
-        self._v_rate = Dd
+        self._v_rate = Dk[0]
         self._ready = False
 
     def set_input_reference(self, v_ref) -> None:
