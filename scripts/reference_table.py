@@ -28,8 +28,6 @@ PAGES = (ROOT / "README.md", ROOT / "docs" / "benchmark.md")
 ROWS = (
     ("oracle MPC (true state, airship, wind)", "mpc-oracle_{suite}_as_built.json", "mpc-oracle",
      "python scripts/benchmark_suite.py mpc-oracle {suite} --as-built"),
-    ("deployable MPC (observation, nominal airship)", "mpc_{suite}_as_built.json", "mpc",
-     "python scripts/benchmark_suite.py mpc {suite} --as-built"),
     ("shipped PPO (`pretrained`, robust)", "{suite}_as_built.json", "ppo-robust",
      "python scripts/evaluate.py --policy pretrained --policy nominal --policy lqi --policy lqr "
      "--suite {suite} --as-built --out docs/results/benchmark"),
@@ -104,6 +102,10 @@ def table() -> str:
               "actuators and sensors as built unless the row says bare; the same seeds for "
               "every controller). Files in `docs/results/benchmark/`; each made by one of:", ""]
     lines += [f"- `{c}` (SUITE: small, turbulence, mismatch)" for c in cmds]
+    lines += ["", "Not in the table yet: the deployable MPC (`python scripts/benchmark_suite.py "
+              "mpc small --as-built`), whose suite as built outlasted the time it was given "
+              "(more than 55 minutes on one core: it sets its QP up anew every second), and the "
+              "MPC on `turbulence` and `mismatch`."]
     return "\n".join(lines)
 
 
