@@ -29,6 +29,7 @@ Two variants (:data:`VARIANTS`):
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -216,8 +217,6 @@ class MPCController:
             models = [self.model] * n
             low, high = self.model.action_low, self.model.action_high
         U = np.zeros((n, 7))
-        import time
-
         # 1. references, trims and QPs (new episodes; the deployable's wind moved)
         for i, ep in enumerate(self._episodes):
             self._prepare(ep, models[i], X0[i], winds[i], station)
