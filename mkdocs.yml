@@ -20,6 +20,7 @@ exclude_docs: |
   results/**/*.md
   studies/*/trials/
   studies/*/**/run/
+  studies/data/
 
 validation:
   omitted_files: warn

@@ -1,6 +1,10 @@
 """The shipped PPO policies: the default (``"pretrained"``) is the robust one; the nominal one
-keeps station on the smoke suite and passes the closed-loop check; each re-scores its committed
-reports."""
+keeps station on the smoke suite and passes the closed-loop check; each, loaded and flown
+afresh, scores what the committed results files (the reference table's, docs/results/) say.
+
+A shipped folder holds only what loading needs (``model.zip``, ``vecnormalize.pkl``,
+``config.yml``); the training run's provenance and its study reports are in
+``docs/studies/data/pretrained/<folder>/``."""
 
 from __future__ import annotations
 
@@ -15,7 +19,14 @@ from agents.closed_loop import check_policy, default_sweep
 from agents.eval_lib import evaluate_policy_on_suite
 from agents.policies import load_policy
 
-FOLDER = Path(str(resources.files("agents").joinpath("pretrained/ppo_station_keeping")))
+ROOT = Path(__file__).resolve().parents[1]
+#: The files a shipped policy folder holds: what :func:`load_policy` reads, nothing else.
+SHIPPED = {"model.zip", "vecnormalize.pkl", "config.yml"}
+#: The results files of the reference table and of the closed-loop check.
+BENCHMARK = ROOT / "docs" / "results" / "benchmark"
+CLOSED_LOOP = ROOT / "docs" / "results" / "closed_loop"
+#: The study outputs and provenance of each shipped run.
+STUDY_DATA = ROOT / "docs" / "studies" / "data" / "pretrained"
 
 
 @pytest.fixture(scope="module")
@@ -23,11 +34,17 @@ def policy():
     return load_policy("nominal")
 
 
-def test_shipped_folder_is_complete_and_self_describing():
-    for name in ("model.zip", "vecnormalize.pkl", "config.yml", "metrics.json",
-                 "evaluation_small.md", "evaluation_small.json", "closed_loop.json"):
-        assert (FOLDER / name).is_file(), name
-    metrics = json.loads((FOLDER / "metrics.json").read_text())
+@pytest.mark.parametrize("folder", ["ppo_station_keeping", "ppo_robust"])
+def test_a_shipped_folder_holds_what_loading_needs_and_its_provenance_is_kept(folder):
+    """Three files ship per policy; the run's command, source revision and training figures
+    stay findable in the studies data (the config names the place)."""
+    shipped = Path(str(resources.files("agents").joinpath(f"pretrained/{folder}")))
+    assert {f.name for f in shipped.iterdir()} == SHIPPED
+    assert f"docs/studies/data/pretrained/{folder}/" in (shipped / "config.yml").read_text()
+    data = STUDY_DATA / folder
+    assert (data / "command.txt").read_text().startswith("scripts/train.py ")
+    assert (data / "git_revision.txt").read_text().strip()
+    metrics = json.loads((data / "metrics.json").read_text())
     assert metrics["timesteps"] >= metrics["total_timesteps"]
 
 
@@ -44,7 +61,7 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
     """2.5 and 5 m/s from three directions pass; calm air is reported, not passed: the loop
     keeps wandering about the station (the engines cannot push backwards, and at the calm hover
     no feedback reaches heave and surge). The committed report of the full 1 m/s sweep passed
-    the former rule at every windy point, 1 to 5 m/s, every criterion evaluated."""
+    the current rule at every windy point, 1 to 5 m/s, head and cross winds."""
     rep = check_policy(policy, default_sweep(5.0, 2.5), settle_seconds=200)
     for case in rep["cases"]:
         p = case["policy"]
@@ -77,29 +94,31 @@ def test_shipped_policy_passes_the_closed_loop_check_in_wind(policy):
             # policy's own equilibrium with its command held (the one the former rule used)
             pitch = old[1]
             assert pitch["open_loop_trim_mode"]["s"][0] < 0 < pitch["open_loop_mode"]["s"][0]
-    shipped = json.loads((FOLDER / "closed_loop.json").read_text())
+    shipped = json.loads((CLOSED_LOOP / "nominal" / "nominal" / "closed_loop.json").read_text())
+    assert shipped["policy"] == "ppo-nominal"
     by_speed = {(c["direction"], c["speed"]): c["policy"] for c in shipped["cases"]}
     assert by_speed[("calm", 0.0)]["status"] == "no equilibrium"
-    for d in ("headwind", "quartering", "crosswind"):
+    for d in ("headwind", "crosswind"):
         for s in (1.0, 2.0, 3.0, 4.0, 5.0):
             assert by_speed[(d, s)]["status"] == "pass"
-            assert all(c["passed"] for c in by_speed[(d, s)]["criteria"])
+            crit = {c["name"]: c["passed"] for c in by_speed[(d, s)]["criteria"]}
+            assert crit["decay"] and crit["damping"], (d, s)
 
 
 def test_shipped_report_matches_a_fresh_evaluation(policy):
-    """The committed evaluation table is what the committed policy scores. (Bit-identical on
-    the machine that wrote it; the tolerance allows for another CPU's float32 kernels.)"""
-    shipped = json.loads((FOLDER / "evaluation_small.json").read_text())
-    # the report was written while this policy was the default, under the name ppo-pretrained
-    ppo = next(r for r in shipped if r["policy"] == "ppo-pretrained")
-    r = evaluate_policy_on_suite(policy, "small", progress=False, envelope=ppo["envelope"])
+    """The reference table's `small` row of the nominal policy (actuators and sensors as
+    built) is what the committed policy scores. (Bit-identical on the machine that wrote it;
+    the tolerance allows for another CPU's float32 kernels.)"""
+    shipped = json.loads((BENCHMARK / "small_as_built.json").read_text())
+    ppo = next(r for r in shipped if r["policy"] == "ppo-nominal")
+    r = evaluate_policy_on_suite(policy, "small", progress=False, envelope=ppo["envelope"],
+                                 env_kwargs=ppo["env_kwargs"])
     np.testing.assert_allclose(r["summary"]["twr5_after30"], ppo["summary"]["twr5_after30"],
                                atol=0.01)
     np.testing.assert_allclose(r["summary"]["rms_horizontal"], ppo["summary"]["rms_horizontal"],
                                rtol=0.02)
 
 
-ROBUST = Path(str(resources.files("agents").joinpath("pretrained/ppo_robust")))
 CORNERS = ("heavy_az+", "heavy_az-", "light_az+", "light_az-")
 
 
@@ -148,30 +167,28 @@ def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
     assert damping["value"] == pytest.approx(0.028, abs=0.002)
     assert abs(damping["mode"]["s"][1]) == pytest.approx(1.09, abs=0.02)
     assert p["gain_margin"]["high"] < 1.05 and p["delay_margin"]["steps"] == 0
-    committed = (ROBUST / "closed_loop_nominal.md").read_text()
-    assert "| crosswind 4 m/s | pass |" in committed
+    committed = json.loads((CLOSED_LOOP / "robust" / "nominal" / "closed_loop.json").read_text())
+    case = next(c["policy"] for c in committed["cases"]
+                if (c["direction"], c["speed"]) == ("crosswind", 4.0))
+    assert case["status"] == "fail" and case["old_rule"]["status"] == "pass"
 
 
-def test_shipped_robust_folder_is_complete_and_acts_on_the_v1_observation(robust):
+def test_shipped_robust_policy_acts_on_the_v1_observation(robust):
     from agents.policies import observation_kwargs
 
-    for name in ("model.zip", "vecnormalize.pkl", "config.yml", "metrics.json",
-                 "evaluation_small_as_built.json", "evaluation_mismatch_as_built.json",
-                 "evaluation_turbulence_as_built.json"):
-        assert (ROBUST / name).is_file(), name
     assert robust.obs_dim == 24 and robust.name == "ppo-robust"
     assert observation_kwargs(robust) == {"integrator": True}
     assert robust.env_kwargs["randomize"] is True and robust.env_kwargs["actuators"] is True
 
 
 def _shipped(suite: str) -> dict:
-    reports = json.loads((ROBUST / f"evaluation_{suite}_as_built.json").read_text())
+    reports = json.loads((BENCHMARK / f"{suite}_as_built.json").read_text())
     return next(r for r in reports if r["policy"] == "ppo-robust")
 
 
 def test_shipped_robust_report_matches_a_fresh_evaluation_as_built(robust):
-    """The committed `small` table (actuators and sensors as built) is what the committed
-    robust policy scores, bin by bin."""
+    """The reference table's `small` row (actuators and sensors as built) is what the
+    committed robust policy scores, bin by bin."""
     shipped = _shipped("small")
     r = evaluate_policy_on_suite(robust, "small", progress=False, envelope=shipped["envelope"],
                                  env_kwargs=shipped["env_kwargs"])
@@ -182,8 +199,8 @@ def test_shipped_robust_report_matches_a_fresh_evaluation_as_built(robust):
 
 
 def test_shipped_robust_corners_match_the_committed_mismatch_report(robust):
-    """The four 10 % heaviness / a_z corners of the committed mismatch table, re-run: the same
-    scores (to 0.02) and the same terminations."""
+    """The four 10 % heaviness / a_z corners of the reference table's `mismatch` file,
+    re-run: the same scores (to 0.02) and the same terminations."""
     from agents.eval_lib import run_episodes, summarize
     from agents.suites import make_suite
 

@@ -1,3 +1,7 @@
+# The run's training configuration (load_policy reads its env_kwargs). Its provenance: the
+# training commands (command.txt), the source revision (git_revision.txt), the training
+# figures (metrics.json) and its reports are in docs/studies/data/pretrained/ppo_robust/ of the
+# source repository.
 env_id: airship_gym/StationKeeping-v1
 seed: 32
 total_timesteps: 10000000
