@@ -1,5 +1,6 @@
-"""scripts/mutants.py: the mutation points of docs/studies/mutation-testing.md are drawn
-reproducibly and applied one token at a time."""
+"""tests/mutation/mutants.py: the mutation points of docs/studies/mutation-testing.md are drawn
+reproducibly from the product's source files, found by walking the package tree, and applied
+one token at a time."""
 
 from __future__ import annotations
 
@@ -11,8 +12,10 @@ from pathlib import Path
 
 import pytest
 
+from tests.mutation import mutants
+
 ROOT = Path(__file__).resolve().parents[1]
-SCRIPT = ROOT / "scripts" / "mutants.py"
+SCRIPT = ROOT / "tests" / "mutation" / "mutants.py"
 
 
 def _run(*args):
@@ -27,13 +30,27 @@ def test_the_same_seed_draws_the_same_points_and_another_seed_others():
     assert len(points) == 12 and len({tuple(p) for p in points}) == 12
 
 
+def test_the_targets_are_every_source_file_of_both_packages_and_nothing_else(tmp_path):
+    """The harness finds its files by walking the tree: a module added (or moved) anywhere in
+    a package is a target; tests, scripts, caches and data are not."""
+    found = mutants.targets(ROOT)
+    on_disk = sorted(p.relative_to(ROOT).as_posix() for pkg in ("airship_gym", "agents")
+                     for p in (ROOT / pkg).rglob("*.py") if "__pycache__" not in p.parts)
+    assert found == on_disk
+    assert "airship_gym/envs/kernels.py" in found and "agents/policies.py" in found
+    assert not any(f.startswith(("tests/", "scripts/", "docs/")) for f in found)
+    # a tree of its own: a module in a new subpackage is found, a cache and a data file not
+    for rel in ("agents/controllers/new/thing.py", "airship_gym/a.py",
+                "agents/__pycache__/x.py", "agents/pretrained/notes.txt", "scripts/s.py"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text("x = 1 + 2\n")
+    assert mutants.targets(tmp_path) == ["agents/controllers/new/thing.py", "airship_gym/a.py"]
+    assert mutants.targets(tmp_path, "agents/controllers") == ["agents/controllers/new/thing.py"]
+    assert {c[0] for c in mutants.candidates(tmp_path)} == set(mutants.targets(tmp_path))
+
+
 def test_apply_changes_one_token_of_one_line(tmp_path):
-    sys.path.insert(0, str(SCRIPT.parent))
-    try:
-        import mutants
-    finally:
-        sys.path.remove(str(SCRIPT.parent))
-    for rel in mutants.AREAS:
+    for rel in mutants.targets(ROOT):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(ROOT / rel, tmp_path / rel)
     cands = mutants.candidates(tmp_path)
@@ -59,7 +76,10 @@ def test_apply_changes_one_token_of_one_line(tmp_path):
 
 @pytest.mark.parametrize("args, match", [
     (("apply", str(ROOT), "not json"), "point must be JSON"),
-    (("apply", str(ROOT), '["agents/lqr.py", 1, 0, 1, "bin"]'), "no mutation point"),
+    (("apply", str(ROOT), '["airship_gym/envs/kernels.py", 1, 0, 1, "bin"]'),
+     "no mutation point"),
+    (("apply", str(ROOT), '["scripts/evaluate.py", 1, 0, 1, "bin"]'), "no mutation point"),
+    (("list", "--seed", "1", "--under", "no/such/folder"), "no source files"),
     (("list", "--seed", "1", "-n", "0"), "-n must be >= 1"),
 ])
 def test_bad_arguments_are_refused_naming_them(args, match):
