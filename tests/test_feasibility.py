@@ -58,8 +58,8 @@ def test_heavy_airship_in_calm_air_needs_the_heaviness_force_upwards():
     assert u[2] == pytest.approx(math.pi / 2 - theta, abs=1e-9)
 
 
-def test_light_airship_with_the_cg_forward_misses_by_the_pitch_angle():
-    """h = -0.1, a_x = -0.05 m: theta = atan(0.005 / 0.67) = +0.4276 deg, so the downward
+def test_light_airship_with_the_cg_aft_misses_by_the_pitch_angle():
+    """h = -0.1, a_x = -0.05 m (the CG 5 cm aft of the CV): theta = atan(0.005 / 0.67) = +0.4276 deg, so the downward
     thrust needs the vectoring at -90.43 deg, or 14.42 N of reverse thrust per engine."""
     p = P0.replace(a_x=-0.05).with_heaviness(-0.1)
     f = trim_feasibility(p, CALM)
@@ -93,7 +93,7 @@ def test_too_heavy_for_the_engines_is_infeasible_with_either():
     assert classify(p, CALM) == INFEASIBLE
 
 
-def test_headwind_makes_the_light_forward_cg_airship_feasible():
+def test_headwind_makes_the_light_aft_cg_airship_feasible():
     # the Munk moment of a 2 m/s headwind pitches the nose so that -90 deg suffices
     p = P0.replace(a_x=-0.05).with_heaviness(-0.1)
     assert classify(p, (-2.0, 0.0, 0.0)) == FEASIBLE
@@ -184,7 +184,7 @@ def test_reports_score_the_feasible_cases_and_list_the_others():
 
 
 def test_a_trim_the_level_starts_miss_is_found_and_is_an_equilibrium():
-    """A heavy airship with the CG forward in a 3.8 m/s headwind: its trim lies on a nose-up
+    """A heavy airship with the CG aft in a 3.8 m/s headwind: its trim lies on a nose-up
     branch (pitch above 30 deg) that the level starts miss; the one found nulls all twelve
     derivatives with every actuator inside its limits."""
     from airship_gym import AirshipModel
@@ -202,7 +202,7 @@ def test_a_trim_the_level_starts_miss_is_found_and_is_an_equilibrium():
 
 
 def test_the_map_script_classifies_its_cells():
-    """The light airship with the CG forward: no trim in calm air within the AS800's limits
+    """The light airship with the CG aft: no trim in calm air within the AS800's limits
     (reversible only), one in a 2 m/s headwind (the test above)."""
     import importlib.util
     from pathlib import Path
