@@ -59,8 +59,9 @@ def test_heavy_airship_in_calm_air_needs_the_heaviness_force_upwards():
 
 
 def test_light_airship_with_the_cg_aft_misses_by_the_pitch_angle():
-    """h = -0.1, a_x = -0.05 m (the CG 5 cm aft of the CV): theta = atan(0.005 / 0.67) = +0.4276 deg, so the downward
-    thrust needs the vectoring at -90.43 deg, or 14.42 N of reverse thrust per engine."""
+    """h = -0.1, a_x = -0.05 m (the CG 5 cm aft of the CV): theta = atan(0.005 / 0.67) =
+    +0.4276 deg, so the downward thrust needs the vectoring at -90.43 deg, or 14.42 N of
+    reverse thrust per engine."""
     p = P0.replace(a_x=-0.05).with_heaviness(-0.1)
     f = trim_feasibility(p, CALM)
     assert not f.feasible and f.trim is None

@@ -11,7 +11,8 @@ prints the first ``n``, so a set is drawn, not chosen::
 
     python tests/mutation/mutants.py list --seed 2026 -n 40
     python tests/mutation/mutants.py list --seed 2026 -n 20 --under airship_gym/envs
-    python tests/mutation/mutants.py apply TREE '["airship_gym/envs/vector.py", 167, 45, 46, "const"]'
+    POINT='["airship_gym/envs/vector.py", 167, 45, 46, "const"]'   # one that list printed
+    python tests/mutation/mutants.py apply TREE "$POINT"
 
 ``apply`` changes that one token in a copy of the tree (``TREE``); run the tests there, with the
 compiled caches (``*.nbi``, ``*.nbc``) removed first. docs/studies/mutation-testing.md has the
