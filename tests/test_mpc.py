@@ -136,6 +136,71 @@ def test_unconstrained_qp_returns_the_lqr_feedback():
     assert np.all(S < 1e-7)
 
 
+def _linear_qp(rng, n=8, h=0.5, **weights):
+    A = np.eye(12) + 0.05 * rng.normal(size=(12, 12))
+    B = 0.1 * rng.normal(size=(12, 7))
+    w = Weights(state=rng.uniform(0.5, 2.0, 12), input=rng.uniform(0.5, 2.0, 7),
+                rate=np.full(7, 1e8), **weights)
+    Pn = riccati_terminal(A, B, np.diag(w.state ** -2.0) * h, np.diag(w.input ** -2.0) * h, 10)
+    lim = np.array([-1e4, 1e4, -math.pi / 2, math.pi / 2, 1e3, 1e3])  # nothing binds
+    qp = StageQP(np.full(n, h), lim, fin_rate=1e6, max_angle=1e3,
+                 settings={"eps_abs": 1e-10, "eps_rel": 1e-11, "max_iter": 100})
+    qp.set_cost(np.zeros(12), np.zeros(7), w, Pn)
+    return qp, np.tile(A, (n, 1, 1)), np.tile(B, (n, 1, 1)), w, Pn
+
+
+def test_proximal_term_vanishes_at_its_centre_and_shortens_the_step_elsewhere():
+    """The proximal term ``|z - z_lin|^2`` (weights ``prox_*``) adds nothing to the optimality
+    conditions when ``z_lin`` is the solution: centred there, the QP returns the same solution
+    (it changes the iteration's path, not its fixed point); centred at zero, the first input
+    lies strictly between zero and the unregularized one in the QP's metric."""
+    rng = np.random.default_rng(3)
+    plain, A, B, _, _ = _linear_qp(rng)
+    rng = np.random.default_rng(3)
+    prox, _, _, _, _ = _linear_qp(rng, prox_state=np.full(12, 0.3), prox_input=np.full(7, 0.2))
+    x0 = 0.1 * np.random.default_rng(4).normal(size=12)
+    c, v_prev = np.zeros((8, 12)), np.zeros(7)
+    plain.update(x0, A, B, c, np.zeros((8, 7)), v_prev)
+    z, ok, _ = plain.solve()
+    assert ok
+    X, V, _ = plain.split(z)
+    prox.update(x0, A, B, c, V, v_prev, X)
+    zp, ok, _ = prox.solve()
+    assert ok
+    np.testing.assert_allclose(zp, z, atol=1e-7)
+    prox.update(x0, A, B, c, np.zeros((8, 7)), v_prev, np.zeros((9, 12)))
+    z0, ok, _ = prox.solve()
+    _, V0, _ = prox.split(z0)
+    assert 0.0 < np.linalg.norm(V0) < np.linalg.norm(V)
+
+
+def test_state_reference_moves_only_the_linear_term_and_keeps_the_solver():
+    """``set_state_reference`` gives the cost ``set_cost`` would give with that reference,
+    without a new solver set-up (same solver object, same quadratic term), and the same
+    solution as a QP built with that reference from the start."""
+    rng = np.random.default_rng(5)
+    qp, A, B, w, Pn = _linear_qp(rng)
+    x0 = 0.1 * rng.normal(size=12)
+    c, v_prev = np.zeros((8, 12)), np.zeros(7)
+    qp.update(x0, A, B, c, np.zeros((8, 7)), v_prev)
+    assert qp.solve()[1]
+    solver, P = qp.solver, qp._P.copy()
+    ref = rng.normal(size=12)
+    qp.set_state_reference(ref)
+    qp.update(x0, A, B, c, np.zeros((8, 7)), v_prev)
+    assert qp.solver is solver and (qp._P != P).nnz == 0
+    q_moved = qp.q.copy()
+    rng = np.random.default_rng(5)
+    fresh, _, _, _, _ = _linear_qp(rng)
+    fresh.set_cost(ref, np.zeros(7), w, Pn)
+    fresh.update(x0, A, B, c, np.zeros((8, 7)), v_prev)
+    np.testing.assert_allclose(q_moved, fresh.q, rtol=1e-12, atol=1e-12)
+    z1, ok1, _ = qp.solve()
+    z2, ok2, _ = fresh.solve()
+    assert ok1 and ok2
+    np.testing.assert_allclose(z1, z2, atol=1e-7)
+
+
 def test_oracle_holds_constraints_in_closed_loop():
     """Every command the oracle asks for lies within the actuator ranges (before the env's
     clip), and the surfaces never move faster than their rate limit."""
@@ -158,7 +223,8 @@ def test_deployable_is_offset_free_and_its_observer_converges():
     """A heavy airship (+3 %) in a constant 2 m/s wind, no noise: the deployable MPC plans
     with the nominal airship; its air-data wind estimate converges to the true wind speed, its
     disturbance to the heavy airship's extra vertical acceleration, and it holds the station
-    within 0.5 m (a steady 0.34 m remains: the offset-free target is not yet exact)."""
+    within 0.15 m (0.09 m measured; 0.34 m before the disturbance moved the predicted
+    position as well as the velocity)."""
     heavy = AirshipParams.as800().with_heaviness(0.03)
     env = gym.make("airship_gym/StationKeeping-v0", params=heavy,
                    max_episode_steps=900).unwrapped
@@ -177,7 +243,7 @@ def test_deployable_is_offset_free_and_its_observer_converges():
     gap = S.T @ (true_m.derivatives(x, u, w)[6:9] - nom.derivatives(x, u, w)[6:9])
     assert np.linalg.norm(gap) > 0.05  # the heaviness is felt
     np.testing.assert_allclose(np.linalg.norm(ep.dist), np.linalg.norm(gap), rtol=0.05)
-    assert np.linalg.norm(env.state[:3] - env.station) < 0.5
+    assert np.linalg.norm(env.state[:3] - env.station) < 0.15
 
 
 def test_registry_and_load_policy():

@@ -44,13 +44,24 @@ from .qp import StageQP, Weights
 __all__ = ["MPCConfig", "MPCController", "VARIANTS", "riccati_terminal"]
 
 VARIANTS = ("oracle", "deployable")
+#: Residual acceleration (m/s^2, rad/s^2) at which the deployable's target is an equilibrium.
+TARGET_TOL = 1e-6
 
 
 def _default_weights() -> Weights:
     # [N, E, D, phi, theta, psi, u, v, w, p, q, r]; inputs [Fx, Fz, dT, de, dr, da, Tt]
-    return Weights(state=np.array([2.0, 2.0, 1.0, 0.2, 0.2, 0.5, 1.0, 1.0, 0.5, 0.3, 0.3, 0.3]),
+    # heading 0.2 rad and yaw rate 0.15 rad/s: an airship held sideways to a strong wind is
+    # turned by it within seconds, so the plan must put the nose into the wind first;
+    # proximal weights: how far one iteration may trust its linearization (5 m, 0.3 rad,
+    # 1 m/s, 0.2 rad/s; 10 N, 0.2 rad, 2 N). Without them the plans of 4-5 m/s winds jumped
+    # between turns of +/-180 deg from one step to the next and a third of those episodes
+    # left the station.
+    return Weights(state=np.array([2.0, 2.0, 1.0, 0.2, 0.2, 0.2, 1.0, 1.0, 0.5, 0.3, 0.3, 0.15]),
                    input=np.array([10.0, 10.0, 10.0, 0.4, 0.4, 0.4, 5.0]),
-                   rate=np.array([20.0, 20.0, 20.0, 1.0, 1.0, 1.0, 10.0]))
+                   rate=np.array([20.0, 20.0, 20.0, 1.0, 1.0, 1.0, 10.0]),
+                   prox_state=np.array([5.0, 5.0, 5.0, 0.3, 0.3, 0.3, 1.0, 1.0, 1.0,
+                                        0.2, 0.2, 0.2]),
+                   prox_input=np.array([10.0, 10.0, 10.0, 0.2, 0.2, 0.2, 2.0]))
 
 
 @dataclass(frozen=True)
@@ -73,11 +84,24 @@ class MPCConfig:
     weights: Weights = field(default_factory=_default_weights)
     #: Below this horizontal wind (m/s) the heading is free (no heading cost).
     calm: float = 0.3
+    #: In calm air, the heading change (deg) after which the terminal weight is turned anew.
+    calm_turn: float = 10.0
     #: Deployable: time constants of the wind low-pass and the disturbance observer, s.
     wind_tau: float = 5.0
     disturbance_tau: float = 4.0
     #: Deployable: a new trim when the wind estimate moved by this much (m/s).
     retrim: float = 0.25
+    #: Deployable: the grid (m/s) its wind estimate is rounded to for a trim.
+    trim_grid: float = 0.05
+    #: Deployable: Newton steps of the offset-free target at most.
+    target_iterations: int = 8
+    #: The governed goal (:meth:`MPCController._govern`): a position at most ``carrot`` m
+    #: and a heading at most ``heading_step`` deg from the airship's (0: the goal itself).
+    carrot: float = 0.0
+    heading_step: float = 0.0
+    #: SQP iterations per control step (real-time iteration: 1) and at an episode's first.
+    iterations: int = 1
+    iterations_first: int = 1
     solver: str = "piqp"
     solver_settings: dict = field(default_factory=lambda: {
         "eps_abs": 1e-5, "eps_rel": 1e-6, "max_iter": 60, "kkt_solver": "sparse_ldlt"})
@@ -123,6 +147,7 @@ class _Episode:
         self.v_prev = np.zeros(7)
         self.mu = 0.0
         self.trim_wind = None
+        self.x_ref = self.x_goal = self.v_ref = None
         # deployable
         self.psi = 0.0
         self.wind = None
@@ -226,39 +251,45 @@ class MPCController:
             for i, ep in enumerate(self._episodes):
                 ep.steps += 1
                 if ep.steps % 10 == 1 and np.any(dists[i]):
-                    self._retarget(ep, dists[i])
-        # 2. shift and roll out
-        Xb = np.zeros((n, len(self.H) + 1, 12))
-        Vb = np.zeros((n, len(self.H), 7))
+                    self._retarget(ep, dists[i], winds[i])
+        # what the QP tracks this step: the goal, brought within reach (see _govern)
         for i, ep in enumerate(self._episodes):
-            V = self._shifted(ep)
-            m = models[i]
-            ok = pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P, m._form,
-                              m.aero, _limits(m), Xb[i])
-            if not ok:
-                V = np.tile(ep.v_ref, (len(self.H), 1))
-                pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P, m._form,
-                             m.aero, _limits(m), Xb[i])
-            Vb[i] = V
-        # 3. linearize all at once
+            self._govern(ep, X0[i])
+        # 2-4. shift, roll out, linearize, solve; more than once (a few SQP iterations) at
+        # an episode's first step, where the guess is the trim held from wherever it starts
+        first = any(ep.X is None for ep in self._episodes)
+        n_iter = self.config.iterations_first if first else self.config.iterations
         PP = np.stack([m.P for m in models])
         LIM = np.stack([_limits(m) for m in models])
-        A, B, C = pred.linearize_stages(Xb, Vb, self.H, self.nsub, winds, PP,
-                                        self.model._form, self.model.aero, LIM, dists)
-        # 4. one QP each
+        for it in range(max(1, int(n_iter))):
+            Xb = np.zeros((n, len(self.H) + 1, 12))
+            Vb = np.zeros((n, len(self.H), 7))
+            for i, ep in enumerate(self._episodes):
+                V = self._shifted(ep) if it == 0 else ep.V.copy()
+                m = models[i]
+                ok = pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P,
+                                  m._form, m.aero, _limits(m), Xb[i])
+                if not ok:
+                    V = np.tile(ep.v_ref, (len(self.H), 1))
+                    pred.rollout(X0[i], V, self.H, self.nsub, winds[i], dists[i], m.P,
+                                 m._form, m.aero, _limits(m), Xb[i])
+                Vb[i] = V
+            A, B, C = pred.linearize_stages(Xb, Vb, self.H, self.nsub, winds, PP,
+                                            self.model._form, self.model.aero, LIM, dists)
+            for i, ep in enumerate(self._episodes):
+                t0 = time.perf_counter()
+                ep.qp.update(X0[i], A[i], B[i], C[i], Vb[i], ep.v_prev, Xb[i])
+                z0 = ep.qp.stack(Xb[i], Vb[i])
+                z, ok, nit = ep.qp.solve(z0)
+                self.solve_times.append(time.perf_counter() - t0)
+                self.iterations.append(nit)
+                if ok:
+                    ep.X, ep.V, _ = ep.qp.split(z)
+                    ep.X, ep.V = ep.X.copy(), ep.V.copy()
+                else:
+                    self.failures += 1
+                    ep.X, ep.V = Xb[i], Vb[i]
         for i, ep in enumerate(self._episodes):
-            t0 = time.perf_counter()
-            ep.qp.update(X0[i], A[i], B[i], C[i], Vb[i], ep.v_prev)
-            z0 = ep.qp.stack(Xb[i], Vb[i])
-            z, ok, it = ep.qp.solve(z0)
-            self.solve_times.append(time.perf_counter() - t0)
-            self.iterations.append(it)
-            if ok:
-                ep.X, ep.V, _ = ep.qp.split(z)
-                ep.X, ep.V = ep.X.copy(), ep.V.copy()
-            else:
-                self.failures += 1
-                ep.X, ep.V = Xb[i], Vb[i]
             v0 = ep.V[0]
             u, ep.mu = pred.virtual_to_physical(v0, LIM[i], ep.mu)
             ep.v_prev = v0.copy()
@@ -288,8 +319,10 @@ class MPCController:
         wh = float(np.hypot(wind[0], wind[1]))
         if ep.qp is not None and (self.privileged or (
                 ep.trim_wind is not None and np.linalg.norm(wind - ep.trim_wind) < cfg.retrim)):
-            # the reference heading follows the current one in calm air
-            if wh < cfg.calm:
+            # the reference heading follows the current one in calm air (a new terminal
+            # weight, turned to it, when it has moved by more than calm_turn)
+            if wh < cfg.calm and abs(_wrap(float(x0[5]) - float(ep.x_ref[5]))) > math.radians(
+                    cfg.calm_turn):
                 self._set_reference(ep, model, x0, wind, station, new_qp=False)
             return
         self._set_reference(ep, model, x0, wind, station, new_qp=ep.qp is None)
@@ -299,7 +332,17 @@ class MPCController:
         wh = float(np.hypot(wind[0], wind[1]))
         calm = wh < cfg.calm
         heading = float(x0[5]) if calm else math.atan2(-wind[1], -wind[0])
-        # in calm air the trim is solved at heading 0 and turned to the current heading
+        # in calm air the trim is solved in the vertical wind alone at heading 0 and turned to
+        # the current heading (a breath of wind from behind has no trim at heading 0 for
+        # engines that do not reverse); the deployable variant trims on a grid of its wind
+        # estimate (cfg.trim_grid m/s), so that a noisy estimate does not solve a new trim at
+        # every re-target: its disturbance observer takes up the rest
+        wind_seen = np.array(wind, dtype=float)
+        wind = wind_seen.copy()
+        if calm:
+            wind[:2] = 0.0
+        if not self.privileged and cfg.trim_grid > 0.0:
+            wind = np.round(wind / cfg.trim_grid) * cfg.trim_grid
         key = (id(model.params), round(float(wind[0]), 3), round(float(wind[1]), 3),
                round(float(wind[2]), 3), calm, tuple(np.round(station, 6)))
         cached = self._terminal_cache.get(key)
@@ -326,12 +369,11 @@ class MPCController:
                 Q[5, 5] = 0.0
             R = np.diag(w.input ** -2.0) * h
             Pt = riccati_terminal(A[0], B[0], Q, R, cfg.terminal_steps)
-            cached = (xt, vt, Pt, (A[0] - np.eye(12)) / h, B[0] / h)
+            cached = (xt, vt, Pt)
             if len(self._terminal_cache) > 4096:
                 self._terminal_cache.clear()
             self._terminal_cache[key] = cached
-        xt, vt, Pt, Ac, Bc = cached
-        ep.AB_trim = (Ac, Bc)
+        xt, vt, Pt = cached
         ep.P_term = Pt
         if calm:  # turn the terminal weight's horizontal position block to the heading
             T = np.eye(12)
@@ -352,23 +394,71 @@ class MPCController:
         ep.qp.set_cost(x_ref, vt, weights, Pt)
         ep.v_ref = vt
         ep.x_ref = x_ref
-        ep.trim_wind = np.array(wind, dtype=float)
+        ep.x_goal = None
+        ep.trim_wind = wind_seen
 
-    def _retarget(self, ep: _Episode, dist) -> None:
-        """References that balance ``dist``: ``[A_c B_c] [dx; dv] = -G dist`` in the velocity
-        and rate rows, solved for roll, pitch and the inputs (weighted least norm)."""
-        Ac, Bc = ep.AB_trim
+    def _retarget(self, ep: _Episode, dist, wind) -> None:
+        """References that balance ``dist`` at the station: Newton steps on the velocity and
+        rate rows of the prediction model's own right-hand side (plus the disturbance) at the
+        target, ``[A_c B_c] [dx; dv] = -f``, solved for roll, pitch and the inputs (weighted
+        least norm, the trim's Jacobian). The target is then an equilibrium of the prediction
+        to :data:`TARGET_TOL`, so that the plan's steady state has no offset."""
         w = self.config.weights
-        S = _dcm(*ep.x_ref[3:6])
-        M = np.hstack([Ac[6:12, 3:5] * w.state[3:5], Bc[6:12] * w.input])
-        sol = np.linalg.lstsq(M, -np.r_[S @ dist, np.zeros(3)], rcond=None)[0]
-        x_ref = ep.x_ref.copy()
-        x_ref[3:5] += sol[:2] * w.state[3:5]
-        v_ref = ep.v_ref + sol[2:] * w.input
-        weights = w
-        if float(np.hypot(*ep.trim_wind[:2])) < self.config.calm:
-            weights = replace(w, state=np.where(np.arange(12) == 5, np.inf, w.state))
-        ep.qp.set_cost(x_ref, v_ref, weights, ep.P_term)
+        m = self.model
+        lim = _limits(m)
+        f = np.zeros(12)
+        u = np.zeros(7)
+        wind = np.asarray(wind, dtype=float)
+
+        def residual(x, v):
+            pred._to_physical(v, lim, 0.0, 0.0, u)
+            pred.core.rhs(x, u, wind, m.P, m._form, m.aero, f)
+            r = f[6:12].copy()
+            r[:3] += _dcm(*x[3:6]) @ dist
+            return r
+
+        x_ref, v_ref = ep.x_ref.copy(), ep.v_ref.copy()
+        r = residual(x_ref, v_ref)
+        for _ in range(self.config.target_iterations):
+            if np.max(np.abs(r)) < TARGET_TOL:
+                break
+            Ac, Bc = _continuous_jacobians(m, x_ref, v_ref, wind)
+            M = np.hstack([Ac[6:12, 3:5] * w.state[3:5], Bc[6:12] * w.input])
+            sol = np.linalg.lstsq(M, -r, rcond=None)[0]
+            for step in (1.0, 0.5, 0.25, 0.125, 0.0625):  # backtracking
+                x_new = x_ref.copy()
+                x_new[3:5] += step * sol[:2] * w.state[3:5]
+                v_new = v_ref + step * sol[2:] * w.input
+                r_new = residual(x_new, v_new)
+                if np.linalg.norm(r_new) < np.linalg.norm(r):
+                    break
+            else:
+                break  # no step shrinks it (a bound, a kink of the thrust map)
+            x_ref, v_ref, r = x_new, v_new, r_new
+        ep.x_goal = x_ref
+        ep.qp.set_input_reference(v_ref)
+
+    def _govern(self, ep: _Episode, x0) -> None:
+        """Bring the goal within reach of the linearized plan: a position at most
+        ``carrot`` metres away on the way to the station, a heading at most ``heading_step``
+        from the current one on the way to the goal's. Far from the goal the quadratic cost
+        of a linearization would otherwise trade everything for position (an airship blown
+        50 m downwind and turned away from the wind keeps pushing the wrong way rather than
+        turn about); the governed goal moves with the airship, so near the station it is the
+        goal itself."""
+        cfg = self.config
+        goal = ep.x_goal if ep.x_goal is not None else ep.x_ref
+        x_ref = goal.copy()
+        if cfg.carrot > 0.0:
+            d = goal[:2] - x0[:2]
+            dist = float(np.hypot(d[0], d[1]))
+            if dist > cfg.carrot:
+                x_ref[:2] = x0[:2] + d * (cfg.carrot / dist)
+        if cfg.heading_step > 0.0:
+            e = _wrap(float(goal[5]) - float(x0[5]))
+            step = math.radians(cfg.heading_step)
+            x_ref[5] = float(x0[5]) + min(max(e, -step), step)
+        ep.qp.set_state_reference(x_ref)
 
     def _shifted(self, ep: _Episode) -> np.ndarray:
         """The last inputs moved on by one control period (held past the horizon)."""
@@ -418,6 +508,16 @@ class MPCController:
             winds[i] = ep.wind
             dists[i] = ep.dist
         return X, winds, dists
+
+
+def _continuous_jacobians(model: AirshipModel, x, v, wind):
+    """``df/dx`` (12 x 12) and ``df/dv`` (12 x 7) of the prediction model at ``(x, v)``: its
+    stage Jacobians over 1 ms, ``(A - I) / h`` and ``B / h``."""
+    h = 1e-3
+    A, B, _ = pred.linearize_stages(np.stack([x, x]), np.asarray(v, dtype=float)[None],
+                                    np.array([h]), np.array([1]), wind, model.P, model._form,
+                                    model.aero, _limits(model))
+    return (A[0] - np.eye(12)) / h, B[0] / h
 
 
 def _dcm(phi, theta, psi) -> np.ndarray:

@@ -98,12 +98,16 @@ def physical_to_virtual(u) -> np.ndarray:
 
 @njit(**_JIT)
 def _add_disturbance(x, h, dist, out):
-    """``out[6:9] += h S(x) dist``: a constant NED acceleration carried over the stage."""
+    """A constant NED acceleration ``dist`` over a stage of ``h`` s: the velocity gains
+    ``h S(x) dist`` (body axes) and the position ``h^2 dist / 2`` (NED). Without the position
+    term the plan of a balanced airship rises by ``h^2 |dist| / 2`` a stage and the loop
+    settles below the station (0.34 m for a 3 % heavy airship)."""
     if dist[0] == 0.0 and dist[1] == 0.0 and dist[2] == 0.0:
         return
     a = core._S_mul(core.dcm_ned_to_body(x[3], x[4], x[5]), (dist[0], dist[1], dist[2]))
     for i in range(3):
         out[6 + i] += h * a[i]
+        out[i] += 0.5 * h * h * dist[i]
 
 
 @njit(**_JIT)

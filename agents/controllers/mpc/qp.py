@@ -36,6 +36,10 @@ class Weights:
     #: Price input changes per second of the stage (``D / h``, the integral of the squared
     #: rate; the default) or per change (``D``; its closed loop chattered in 4-5 m/s of wind).
     rate_per_second: bool = True
+    #: Proximal weights (one over the trusted deviation from the linearization, squared) on
+    #: the states and inputs of every stage; ``None``: none.
+    prox_state: np.ndarray | None = None
+    prox_input: np.ndarray | None = None
 
 
 class StageQP:
@@ -229,22 +233,40 @@ class StageQP:
             s = self.nX + k * NV
             off[s:s + NV] = -Dk[k + 1]
         diag[self.nX + self.nV:] = weights.slack_quadratic
+        # proximal term about the linearization (a trust region in cost form; at a fixed
+        # point of the iteration it vanishes, so it changes the path, not the solution)
+        prox = np.zeros(self.nz)
+        if weights.prox_state is not None:
+            for k in range(1, N + 1):
+                prox[k * NX:(k + 1) * NX] = np.asarray(weights.prox_state) ** -2.0
+        if weights.prox_input is not None:
+            for k in range(N):
+                prox[self.nX + k * NV:self.nX + (k + 1) * NV] = (
+                    np.asarray(weights.prox_input) ** -2.0)
+        self._prox = prox
+        diag += prox
         Pm = sp.diags(diag, format="csc")
         Pm = Pm + sp.diags(off[:-NV], NV, shape=(self.nz, self.nz), format="csc")
         T = sp.lil_matrix((self.nz, self.nz))
         T[N * NX:(N + 1) * NX, N * NX:(N + 1) * NX] = P_term
         Pm = (Pm + T.tocsc())
         self._P = sp.triu(2.0 * Pm, format="csc")
-        # linear term: -2 Q x_ref etc.
-        for k in range(1, N):
-            q[k * NX:(k + 1) * NX] = -2.0 * Qd * H[k - 1] * x_ref
-        q[N * NX:(N + 1) * NX] = -2.0 * (P_term @ x_ref)
+        self._Qd, self._Pt = Qd, np.asarray(P_term, dtype=float)
         self._Rd = Rd
         q[self.nX + self.nV:] = weights.slack_linear
         self._q_base = q
+        self.set_state_reference(x_ref)
         self.set_input_reference(v_ref)
         self._v_rate = Dk[0]
         self._ready = False
+
+    def set_state_reference(self, x_ref) -> None:
+        """Move the states' reference (the cost's linear term) to ``x_ref`` (12,); the
+        quadratic term, and so the solver's factorization, stays."""
+        x_ref = np.asarray(x_ref, dtype=float)
+        for k in range(1, self.N):
+            self._q_base[k * NX:(k + 1) * NX] = -2.0 * self._Qd * self.H[k - 1] * x_ref
+        self._q_base[self.N * NX:(self.N + 1) * NX] = -2.0 * (self._Pt @ x_ref)
 
     def set_input_reference(self, v_ref) -> None:
         """Move the inputs' reference (the cost's linear term) to ``v_ref`` (7,)."""
@@ -252,9 +274,10 @@ class StageQP:
             s = self.nX + k * NV
             self._q_base[s:s + NV] = -2.0 * self._Rd * self.H[k] * np.asarray(v_ref)
 
-    def update(self, x0, A, B, c, Vb, v_prev) -> None:
+    def update(self, x0, A, B, c, Vb, v_prev, Xb=None) -> None:
         """New linearization: initial state, stage matrices, the thrust directions of ``Vb``,
-        and the previous command ``v_prev`` (rate cost and surface rate bound of stage 0)."""
+        and the previous command ``v_prev`` (rate cost and surface rate bound of stage 0);
+        ``Xb`` (N + 1, 12), the linearization's states, centres the proximal term."""
         N = self.N
         dyn = np.empty((N, NX, NX + NV + 1))
         dyn[:, :, :NX] = -A
@@ -280,6 +303,8 @@ class StageQP:
         self.u[r0:r0 + 3] = v_prev[3:6] + self.rate_lim0
         q = self._q_base.copy()
         q[self.nX:self.nX + NV] -= 2.0 * self._v_rate * np.asarray(v_prev)
+        if Xb is not None and np.any(self._prox):
+            q -= 2.0 * self._prox * self.stack(Xb, Vb)
         self.q = q
         if self.backend == "osqp":
             Ax = self._vals[self._perm]
