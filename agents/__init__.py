@@ -1,2 +1,5 @@
-"""Station-keeping agents for airship_gym: PPO training, LQR and trim-hold baselines,
-evaluation suites, rollouts and the closed-loop pole check."""
+"""Station-keeping agents for airship_gym, by what they do: ``controllers`` (the interface, the
+registry, PPO, LQR/LQI/trim-hold, MPC), ``evaluation`` (suites, episodes, rollouts),
+``training`` (PPO training, hyperparameters, callbacks, curriculum, warm starts, rl-zoo3),
+``closed_loop`` (the pole check) and ``experiments`` (sweeps, aggregation, benchmarks);
+``io`` is shared by all of them."""

@@ -21,7 +21,7 @@ import tempfile
 import numba
 import numpy as np
 
-from airship_gym import benchmarks as B
+from agents.experiments import benchmarks as B
 
 
 def _fmt(rate: float) -> str:
@@ -44,10 +44,10 @@ def bench_mpc(variant: str = "oracle", episodes: int = 20, steps: int = 100) -> 
     the LQR's control step on the same episodes (a baseline measured in the same run)."""
     import time
 
+    from agents.controllers.lqr.policies import LQRPolicy
     from agents.controllers.mpc import MPCController
-    from agents.eval_lib import run_episodes
-    from agents.lqr import LQRPolicy
-    from agents.suites import make_suite
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import make_suite
 
     specs = make_suite("small")[::max(1, 100 // episodes)][:episodes]
     kw = {"actuators": True, "sensor_noise": True}
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
         for what, threads, overrides in layouts:
             ours = _fresh(B.bench_ppo_station_keeping, torch_threads=threads,
                           overrides=overrides)
-            train_rows.append((f"PPO, agents/hyperparams/ppo.yml{what}, StationKeeping-v0 "
+            train_rows.append((f"PPO, agents/training/ppo.yml{what}, StationKeeping-v0 "
                                f"batched (env: {100 * ours['env_share']:.0f} % of wall time)",
                                ours["fps"], ours["fps"] / base))
 

@@ -19,10 +19,10 @@ import time
 
 
 def main(argv=None) -> int:
-    from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+    from agents.controllers.registry import load_policy
+    from agents.evaluation.episodes import evaluate_policy_on_suite, markdown_comparison
+    from agents.evaluation.suites import SUITES
     from agents.io import atomic_write_json, atomic_write_text
-    from agents.policies import load_policy
-    from agents.suites import SUITES
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policy", help="mpc | mpc-oracle | lqr | lqi | pretrained | nominal | folder")

@@ -15,7 +15,7 @@ policy trained with (actuator lags, delayed command, integrator: the ``env_kwarg
 run), or the as-built actuators with ``--as-built``; the LQR flies the same loop. Writes
 ``<out>/closed_loop.json``, ``<out>/closed_loop.md`` and ``<out>/pole_map.png`` (not with
 ``--no-plot``); both files record the command that made them. The table's columns and the
-pass rule are those of :func:`agents.closed_loop.summary_table`; the exit status is 0 when
+pass rule are those of :func:`agents.closed_loop.report.summary_table`; the exit status is 0 when
 every windy point passes or is saturated.
 """
 
@@ -27,17 +27,11 @@ import math
 import shlex
 import sys
 
-from agents.closed_loop import (
-    DIRECTIONS,
-    SETTLE_SECONDS,
-    check_policy,
-    default_sweep,
-    plot_pole_maps,
-    summary_table,
-)
-from agents.env_loop import env_loop_class, loop_kwargs
+from agents.closed_loop.check import DIRECTIONS, check_policy, default_sweep
+from agents.closed_loop.loop import SETTLE_SECONDS, env_loop_class, loop_kwargs
+from agents.closed_loop.report import plot_pole_maps, summary_table
+from agents.controllers.registry import load_policy
 from agents.io import atomic_write_json, atomic_write_text
-from agents.policies import load_policy
 from airship_gym.envs.sampling import Envelope
 from airship_gym.util.validation import check_output_dir, check_real
 
@@ -52,7 +46,7 @@ def model_from(args):
 
     p = AirshipParams.as800()
     if getattr(args, "airship", "nominal") not in (None, "nominal"):
-        from agents.suites import mismatch_airships
+        from agents.evaluation.suites import mismatch_airships
 
         p = mismatch_airships(draws=0)[args.airship]
     if args.heaviness:
@@ -102,7 +96,7 @@ def rounded(obj, digits: int = 6):
 
 
 def directions(text: str) -> dict:
-    """``--directions``: comma-separated names of :data:`agents.closed_loop.DIRECTIONS`."""
+    """``--directions``: comma-separated names of :data:`agents.closed_loop.check.DIRECTIONS`."""
     names = [t.strip() for t in str(text).split(",") if t.strip()]
     bad = [n for n in names if n not in DIRECTIONS]
     if not names or bad:
@@ -113,7 +107,7 @@ def directions(text: str) -> dict:
 
 def airship_names() -> list[str]:
     """``nominal`` and the named airships of the ``mismatch`` suite (without the draws)."""
-    from agents.suites import mismatch_airships
+    from agents.evaluation.suites import mismatch_airships
 
     return ["nominal", *mismatch_airships(draws=0)]
 

@@ -18,7 +18,7 @@ import shlex
 import sys
 from pathlib import Path
 
-from agents.closed_loop import summarize
+from agents.closed_loop.check import summarize
 from agents.io import atomic_write_text
 
 #: Order of the rows.

@@ -22,10 +22,10 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+from agents.controllers.registry import load_policy
+from agents.evaluation.episodes import evaluate_policy_on_suite, markdown_comparison
+from agents.evaluation.suites import SUITES
 from agents.io import atomic_write_json, atomic_write_text
-from agents.policies import load_policy
-from agents.suites import SUITES
 from airship_gym.envs.sampling import Envelope
 from airship_gym.util.validation import check_output_dir, check_real
 

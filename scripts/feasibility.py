@@ -34,7 +34,7 @@ from airship_gym.util.io import atomic_write, atomic_write_text
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from agents.suites import make_suite, with_feasibility  # noqa: E402
+from agents.evaluation.suites import make_suite, with_feasibility  # noqa: E402
 
 #: CG positions along the keel of the map's panels, m (the data file's range ends and 0).
 A_X = (-0.05, 0.0, 0.05)

@@ -25,12 +25,15 @@ import sys
 import time
 from pathlib import Path
 
-from agents.closed_loop import check_policy, default_sweep, plot_pole_maps, summary_table
-from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
+from agents.closed_loop.check import check_policy, default_sweep
+from agents.closed_loop.report import plot_pole_maps, summary_table
+from agents.controllers.ppo.policy import PPOPolicy
+from agents.controllers.registry import load_policy
+from agents.evaluation.episodes import evaluate_policy_on_suite, markdown_comparison
+from agents.evaluation.suites import SUITES
 from agents.io import atomic_write_json, atomic_write_text
-from agents.policies import PPOPolicy, load_policy
-from agents.suites import SUITES
-from agents.train_lib import load_hyperparams, train
+from agents.training.hyperparams import load_hyperparams
+from agents.training.train import train
 
 #: Constant learning rate of the short run (the committed schedule decays it over the run).
 QUICK_LEARNING_RATE = 3.0e-4

@@ -19,8 +19,8 @@ import sys
 
 import numpy as np
 
-from agents.policies import load_policy
-from agents.rollout_lib import plot_rollout, rollout, save_gif, save_rollout
+from agents.controllers.registry import load_policy
+from agents.evaluation.rollouts import plot_rollout, rollout, save_gif, save_rollout
 from airship_gym import AirshipParams
 from airship_gym.envs.sampling import Envelope
 from airship_gym.simulation.wind import Gust

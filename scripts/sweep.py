@@ -2,8 +2,8 @@
 
 Usage::
 
-    python scripts/sweep.py run agents/sweeps/smoothness.yml --out sweeps/smoothness
-    python scripts/sweep.py run agents/sweeps/smoothness.yml --out sweeps/smoothness --resume
+    python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness
+    python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness --resume
     python scripts/sweep.py run SWEEP.yml --out DIR --address ray://head:10001   # a cluster
     python scripts/sweep.py report sweeps/smoothness
     python scripts/sweep.py suites docs/studies/robust
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
 
-    from agents.aggregate import write_report, write_suite_report
+    from agents.experiments.aggregate import write_report, write_suite_report
 
     if args.reps < 100:
         ap.error(f"--reps must be at least 100, got {args.reps}")
@@ -68,7 +68,7 @@ def main(argv=None) -> int:
         print(report["markdown"])
         return 0
 
-    from agents.sweep import ClusterTokenError, load_sweep, run_sweep
+    from agents.experiments.sweep import ClusterTokenError, load_sweep, run_sweep
 
     if args.cpus is not None and args.cpus < 1:
         ap.error(f"--cpus must be at least 1, got {args.cpus}")

@@ -25,7 +25,8 @@ import sys
 
 import yaml
 
-from agents.train_lib import load_hyperparams, train
+from agents.training.hyperparams import load_hyperparams
+from agents.training.train import train
 
 
 def _override(text: str):

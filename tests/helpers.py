@@ -80,8 +80,9 @@ def warm_start_onto_new_entries(run, env_kwargs, n_obs, new_range, seed=0):
     Returns the loaded policy and its source."""
     import pytest
 
-    from agents.policies import load_policy, observation_kwargs
-    from agents.train_lib import train
+    from agents.controllers.base import observation_kwargs
+    from agents.controllers.registry import load_policy
+    from agents.training.train import train
     from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 
     train(run, seed=0, total_timesteps=256, checkpoint_every=256, eval_every=None,
@@ -110,8 +111,8 @@ def assert_acts_and_values_as_source(model, venv, source: str, raw, n_src: int) 
     import torch
     from stable_baselines3 import PPO
 
-    from agents.policies import load_policy
-    from agents.warm_start import resolve_source
+    from agents.controllers.registry import load_policy
+    from agents.training.warm_start import resolve_source
 
     src = load_policy(source)
     src_model = PPO.load(resolve_source(source) / "model.zip", device="cpu")

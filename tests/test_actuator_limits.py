@@ -236,8 +236,8 @@ def test_vector_and_sb3_envs_fly_the_variant_like_the_single_env():
 
 def test_run_episodes_takes_the_variant_in_env_kwargs_and_counts_reverse_thrust():
     """A constant full reverse for 10 steps: a thrust impulse of 2 x 25 N x 1 s = 50 N s."""
-    from agents.eval_lib import run_episodes
-    from agents.suites import EpisodeSpec
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import EpisodeSpec
 
     class Reverse:
         name = "reverse"

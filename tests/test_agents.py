@@ -12,16 +12,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.closed_loop import ClosedLoop, WindCase, check_policy
-from agents.eval_lib import evaluate_policy_on_suite, markdown_comparison
-from agents.lqr import (
+from agents.closed_loop.check import WindCase, check_policy
+from agents.closed_loop.loop import ClosedLoop
+from agents.controllers.base import ConstantPolicy
+from agents.controllers.lqr.policies import (
     LQRPolicy,
     decode_observation,
     physical_to_virtual,
     virtual_to_physical,
 )
-from agents.policies import ConstantPolicy
-from agents.suites import SUITES, make_suite
+from agents.evaluation.episodes import evaluate_policy_on_suite, markdown_comparison
+from agents.evaluation.suites import SUITES, make_suite
 from airship_gym import AirshipModel
 from airship_gym.dynamics import core
 from airship_gym.envs.observation import observe64
@@ -143,8 +144,8 @@ def test_engines_off_drifts_away_and_scores_nothing():
 
 def test_metrics_match_a_hand_computed_episode():
     """Hovering at the station in calm air: within 2 m the whole time, no error."""
-    from agents.eval_lib import run_episodes
-    from agents.suites import EpisodeSpec
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import EpisodeSpec
 
     off = ConstantPolicy([-1, -1, 0, 0, 0, 0, 0])
     spec = EpisodeSpec(index=0, seed=0, wind_ned=(0.0, 0.0, 0.0), wind_speed=0.0, wind_bin=0)
@@ -159,8 +160,9 @@ def test_metrics_match_a_hand_computed_episode():
 
 # ----------------------------------------------------------------------------- training
 def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
-    from agents.policies import PPOPolicy
-    from agents.train_lib import load_hyperparams, train
+    from agents.controllers.ppo.policy import PPOPolicy
+    from agents.training.hyperparams import load_hyperparams
+    from agents.training.train import train
 
     hp = load_hyperparams(overrides={"n_envs": 4, "n_steps": 64, "batch_size": 128,
                                      "n_epochs": 2})
@@ -193,7 +195,7 @@ def test_tiny_end_to_end_train_evaluate_and_check(tmp_path):
 
 # ----------------------------------------------------------------------------- mirror policy
 def test_observation_mirror_is_the_reflection_of_the_physics():
-    from agents.symmetric import ACTION_MIRROR, OBS_MIRROR
+    from agents.controllers.ppo.symmetric import ACTION_MIRROR, OBS_MIRROR
 
     (oi, os_), (ai, as_) = OBS_MIRROR, ACTION_MIRROR
     rng = np.random.default_rng(2)
@@ -213,7 +215,7 @@ def test_mirror_policy_is_equivariant_and_survives_save_and_load(tmp_path):
     import torch as th
     from stable_baselines3 import PPO
 
-    from agents.symmetric import MirrorMlpPolicy
+    from agents.controllers.ppo.symmetric import MirrorMlpPolicy
 
     env = gym.make("airship_gym/StationKeeping-v0")
     model = PPO(MirrorMlpPolicy, env, n_steps=64, batch_size=32, n_epochs=1, device="cpu",
@@ -240,7 +242,7 @@ def test_mirror_policy_is_equivariant_and_survives_save_and_load(tmp_path):
 
 
 def test_unknown_policy_name_is_rejected():
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     with pytest.raises(ValueError, match="policy must be one of"):
         load_hyperparams(overrides={"policy": "CnnPolicy"})
@@ -248,13 +250,13 @@ def test_unknown_policy_name_is_rejected():
 
 def test_exponent_numbers_on_the_command_line_are_numbers(script):
     """YAML 1.1 reads ``1e-4`` and ``1.6e7`` as strings; ``--set`` must take them as numbers."""
-    from agents.train_lib import _schedule, load_hyperparams
+    from agents.training.hyperparams import load_hyperparams, schedule
 
     train = script("train")
     sets = dict(train._override(t) for t in ("learning_rate=1e-4", "n_timesteps=1.6e7"))
     assert sets == {"learning_rate": "1e-4", "n_timesteps": "1.6e7"}  # what PyYAML gives
     hp = load_hyperparams(overrides=sets)
-    assert hp["learning_rate"] == 1e-4 and _schedule(hp["learning_rate"]) == 1e-4
+    assert hp["learning_rate"] == 1e-4 and schedule(hp["learning_rate"]) == 1e-4
     assert hp["n_timesteps"] == 16_000_000
     assert hp["policy"] == "MlpPolicy"  # other strings stay strings
     with pytest.raises(ValueError, match="n_timesteps must be a positive integer"):
@@ -265,7 +267,7 @@ def test_exponent_numbers_on_the_command_line_are_numbers(script):
 def _tiny_smooth_ppo(coef, seed=0, **kwargs):
     import gymnasium as gym
 
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     env = gym.make("airship_gym/StationKeeping-v0")
     return SmoothPPO("MlpPolicy", env, n_steps=128, batch_size=64, n_epochs=1, seed=seed,
@@ -321,7 +323,7 @@ def test_smoothness_phase_flattens_the_policy():
 def test_smooth_ppo_rejects_bad_arguments(kwargs, match):
     import gymnasium as gym
 
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     with pytest.raises(ValueError, match=match):
         SmoothPPO("MlpPolicy", gym.make("airship_gym/StationKeeping-v0"), device="cpu",
@@ -329,7 +331,7 @@ def test_smooth_ppo_rejects_bad_arguments(kwargs, match):
 
 
 def test_action_rate_metric_is_zero_for_a_still_command_and_two_for_full_chatter():
-    from agents.eval_lib import run_episodes
+    from agents.evaluation.episodes import run_episodes
 
     class Chatter:
         name = "chatter"
@@ -355,7 +357,7 @@ def test_a_policy_checks_an_env_given_as_its_pair_of_spaces():
     policy's 24 observations on v0, and anything that is neither an env nor a pair."""
     import gymnasium as gym
 
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
     from airship_gym.envs.station_keeping import StationKeepingEnv
 
     nominal, robust = load_policy("nominal"), load_policy("robust")
@@ -373,7 +375,7 @@ def test_a_policy_checks_an_env_given_as_its_pair_of_spaces():
 
 
 def test_a_constant_policy_holds_its_action_clipped_to_the_bounds():
-    from agents.policies import ConstantPolicy
+    from agents.controllers.base import ConstantPolicy
 
     pol = ConstantPolicy([-1.5, 1.5, -0.5, 0.0, 2.0, -2.0, 0.25])
     want = [-1.0, 1.0, -0.5, 0.0, 1.0, -1.0, 0.25]
@@ -391,7 +393,7 @@ def test_a_stacked_model_s_space_is_its_env_space_repeated_entry_by_entry(k):
 
     from gymnasium import spaces
 
-    from agents.policies import _check_model, _expected_spaces
+    from agents.controllers.ppo.policy import _check_model, _expected_spaces
 
     obs, act = _expected_spaces(24)
     policy = SimpleNamespace(get_distribution=lambda *a: None)
@@ -408,7 +410,7 @@ def test_a_stacked_model_s_space_is_its_env_space_repeated_entry_by_entry(k):
 def test_every_policy_observation_size_maps_to_its_env_layout():
     """21: ``v0``; 24: the integrator; 28: the actuator positions; 31: both; each with the
     six disturbance entries: 27, 30, 34, 37."""
-    from agents.policies import POLICY_OBS_DIMS, _expected_spaces
+    from agents.controllers.ppo.policy import POLICY_OBS_DIMS, _expected_spaces
 
     assert POLICY_OBS_DIMS == (21, 24, 27, 28, 30, 31, 34, 37)
     for n in POLICY_OBS_DIMS:

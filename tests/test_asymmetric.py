@@ -11,16 +11,13 @@ import numpy as np
 import pytest
 import torch
 
-from agents.asymmetric import AsymmetricMlpPolicy
-from agents.policies import PPOPolicy, load_policy, observation_kwargs
-from agents.train_lib import (
-    load_hyperparams,
-    make_model,
-    make_training_env,
-    train,
-    with_registered_env_kwargs,
-)
-from agents.warm_start import warm_start
+from agents.controllers.base import observation_kwargs
+from agents.controllers.ppo.asymmetric import AsymmetricMlpPolicy
+from agents.controllers.ppo.policy import PPOPolicy
+from agents.controllers.registry import load_policy
+from agents.training.hyperparams import load_hyperparams, with_registered_env_kwargs
+from agents.training.train import make_model, make_training_env, train
+from agents.training.warm_start import warm_start
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.observation import OBS_DIM, OBS_HIGH, OBS_NAMES
 from airship_gym.envs.vector import StationKeepingVectorEnv

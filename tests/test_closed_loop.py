@@ -22,8 +22,7 @@ import pytest
 import scipy.linalg
 from scipy.optimize import linear_sum_assignment
 
-from agents.closed_loop import (
-    ClosedLoop,
+from agents.closed_loop.check import (
     WindCase,
     check_policy,
     damping_criterion,
@@ -31,8 +30,9 @@ from agents.closed_loop import (
     discrete_poles_to_s,
     participation,
 )
-from agents.lqr import STATE_SCALE, LQRPolicy, decode_observation
-from agents.policies import ConstantPolicy
+from agents.closed_loop.loop import ClosedLoop
+from agents.controllers.base import ConstantPolicy
+from agents.controllers.lqr.policies import STATE_SCALE, LQRPolicy, decode_observation
 from airship_gym import AirshipModel
 from airship_gym.analysis.linearize import linearize
 from airship_gym.analysis.trim import trim_station_keeping
@@ -379,7 +379,7 @@ def test_participation_factors_of_a_triangular_matrix_are_its_diagonal():
     np.testing.assert_allclose(P[:, order], np.eye(n), atol=1e-9)
     k = int(np.argmin(np.abs(mu - M[4, 4])))
     assert np.argmax(np.abs(V[:, k])) == 0  # the right eigenvector points along N
-    from agents.closed_loop import _mode_rows
+    from agents.closed_loop.check import _mode_rows
 
     loop_groups = ClosedLoop(ConstantPolicy(np.zeros(7)), AirshipModel(), WIND).state_groups()
     rows = _mode_rows(mu, P, loop_groups)
@@ -412,7 +412,7 @@ def test_the_loop_flies_the_policy_s_action_clipped_to_the_action_space():
 def test_a_mode_is_named_after_the_airship_from_a_tenth_of_its_participation():
     """``MIN_AIRSHIP_SHARE`` = 0.1: a mode carried 12 % (or exactly 10 %) by the pitch and the
     rest by an actuator's memory is a pitch mode; at 8 % it is the actuator's."""
-    from agents.closed_loop import MIN_AIRSHIP_SHARE, _mode_rows
+    from agents.closed_loop.check import MIN_AIRSHIP_SHARE, _mode_rows
 
     assert MIN_AIRSHIP_SHARE == 0.1
     s = np.array([-1.0 + 1.0j, -2.0, -3.0])
@@ -436,7 +436,7 @@ def test_a_clipped_observation_entry_has_no_say_in_the_policy_jacobian():
     import torch
     from stable_baselines3 import PPO
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
     from airship_gym.envs.station_keeping import StationKeepingEnv
 
     model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu",
@@ -445,7 +445,7 @@ def test_a_clipped_observation_entry_has_no_say_in_the_policy_jacobian():
     pol = PPOPolicy(model, np.zeros(21), var, clip_obs=5.0, epsilon=0.0)
     o = np.full(21, 0.3)
     o[0], o[4] = 12.0, -11.0  # 6 and 5.5 in normalized units: beyond the clip
-    J = ClosedLoop(pol, AirshipModel(), WIND)._torch_jacobian(o)
+    J = pol.jacobians(o)[0]
     assert J.shape == (7, 21) and np.isfinite(J).all()
     np.testing.assert_array_equal(J[:, [0, 4]], 0.0)
     zt = torch.as_tensor(pol.normalize(o)).reshape(1, -1)
@@ -463,7 +463,7 @@ def test_an_output_beyond_its_bound_has_no_row_in_the_policy_jacobian():
     import torch
     from stable_baselines3 import PPO
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
     from airship_gym.envs.station_keeping import StationKeepingEnv
 
     model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu",
@@ -475,7 +475,7 @@ def test_an_output_beyond_its_bound_has_no_row_in_the_policy_jacobian():
     o = np.full(21, 0.3)
     raw = pol.torch_mean(torch.as_tensor(pol.normalize(o)).reshape(1, -1))[0].detach()
     assert 1.0 < raw[2] < 2.0 and -2.0 < raw[5] < -1.0
-    J = ClosedLoop(pol, AirshipModel(), WIND)._torch_jacobian(o)
+    J = pol.jacobians(o)[0]
     np.testing.assert_array_equal(J[[2, 5], :], 0.0)
     zt = torch.as_tensor(pol.normalize(o)).reshape(1, -1)
     Jm = torch.autograd.functional.jacobian(lambda t: pol.torch_mean(t)[0], zt)
@@ -546,7 +546,7 @@ def test_the_summary_table_gives_the_criteria_margins_and_the_former_rule(lqr_3m
     mode against the open loop held at the equilibrium; the two differ: pitch 0.84 rad/s,
     roll 2.2 rad/s), then the offset, residual and linearization error. (The former rule was
     the pass rule until the modal minima replaced it; its cells are information now.)"""
-    from agents.closed_loop import TABLE_COLUMNS, summary_table
+    from agents.closed_loop.report import TABLE_COLUMNS, summary_table
 
     p = lqr_3ms["cases"][0]["policy"]
     crit = {c["name"]: c for c in p["criteria"]}
@@ -718,7 +718,7 @@ def test_the_heading_symmetry_direction_turns_the_scene_about_the_station():
     vertical through the station: a small finite turn by ``d`` (the position about the
     station by the rotation matrix, the heading by ``+d``) divided by its norm, with the
     station away from the origin so that the station's coordinates count."""
-    from agents.closed_loop import _rotation_generator
+    from agents.closed_loop.check import _rotation_generator
 
     rng = np.random.default_rng(3)
     station = np.array([3.0, -2.0, 1.0])
@@ -743,7 +743,7 @@ def test_pole_map_draws_the_window_and_counts_the_poles_outside(tmp_path, monkey
     lower half plane is neither drawn nor counted."""
     import matplotlib.pyplot as plt
 
-    from agents.closed_loop import plot_pole_maps
+    from agents.closed_loop.report import plot_pole_maps
 
     poles = [[-0.5, 1.0], [-3.0, 0.5], [0.2, 4.0], [-0.1, -1.0]]
     slow = [[-0.4, 2.0]]  # a second wind, half the speed: drawn in the middle of the colormap
@@ -784,7 +784,7 @@ def test_the_check_settles_for_300_s_by_default_in_the_library_and_the_script(de
     documented settling time): ``check_policy``'s default, in its report, and the default of
     ``scripts/closed_loop.py --settle``."""
 
-    from agents.closed_loop import SETTLE_SECONDS
+    from agents.closed_loop.loop import SETTLE_SECONDS
 
     rep = check_policy(LinearPolicy(design, integrator=False), [CASE])
     assert rep["settle_seconds"] == SETTLE_SECONDS == 300.0
@@ -812,7 +812,7 @@ def test_the_linearization_is_checked_with_1_deg_of_pitch_and_0_1_m_s_of_sway():
     with 0.1 m/s of sway (and to a tenth of that) against ``M^k dz``, RMS over the plant
     states relative to the linear prediction, recomputed here from the report's equilibrium
     and Jacobian (a loop held at its trim by a constant command)."""
-    from agents.closed_loop import analyse_loop
+    from agents.closed_loop.check import analyse_loop
 
     model = AirshipModel()
     tr = trim_station_keeping(model, WIND)

@@ -15,19 +15,17 @@ import math
 import numpy as np
 import pytest
 
-from agents.closed_loop import (
+from agents.closed_loop.check import (
     DECAY_RATE_MIN,
     GAIN_MARGIN_REQUIRED,
     ZETA_MIN,
-    ClosedLoop,
-    LoopBlocks,
     _mode_rows,
     _radius,
     delay_margin,
     gain_margin,
-    loop_matrix,
     modal_criteria,
 )
+from agents.closed_loop.loop import ClosedLoop, LoopBlocks, loop_matrix
 from airship_gym import AirshipModel
 
 EDGE_TOL = 1e-5  # the bisection stops at 1e-6
@@ -392,7 +390,7 @@ def test_the_meaning_line_says_the_verdict_and_the_margins_in_words():
     """A pass at Re s = -0.02 (time constant 50 s), the least damped oscillation 0.12, gain
     interval (0.45, 1.04) and no extra step of delay; a fail on a heave oscillation damped
     0.028 at 1.09 rad/s."""
-    from agents.closed_loop import meaning
+    from agents.closed_loop.check import meaning
 
     def verdict(status, modes, gm, dm):
         return {"status": status, "criteria": modal_criteria(rows_named(modes)),
@@ -430,9 +428,9 @@ def test_the_shipped_default_s_margins_are_what_its_nonlinear_loop_does():
     for 300 s from 0.5 deg of pitch, it returns with its own gain (5e-7 of state deviation) and
     with 0.9 of it, but keeps swinging with 1.1 of it (0.28) and with one extra step of command
     delay (0.06) (docs/closed-loop.md)."""
-    from agents.closed_loop import _open_loop, analyse_loop
-    from agents.env_loop import env_loop_class
-    from agents.policies import load_policy
+    from agents.closed_loop.check import _open_loop, analyse_loop
+    from agents.closed_loop.loop import env_loop_class
+    from agents.controllers.registry import load_policy
 
     pol = load_policy("robust")
     model = AirshipModel()

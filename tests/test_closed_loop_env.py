@@ -1,5 +1,5 @@
 """The closed-loop check of a configured environment: actuator, delayed-command and
-integrator states in the linearized loop (agents/env_loop.py)."""
+integrator states in the linearized loop (agents/closed_loop/loop.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from agents.closed_loop import ClosedLoop, WindCase, check_policy, discrete_poles_to_s
-from agents.env_loop import EnvLoop, env_loop_class
-from agents.policies import ConstantPolicy
+from agents.closed_loop.check import WindCase, check_policy, discrete_poles_to_s
+from agents.closed_loop.loop import ClosedLoop, EnvLoop, env_loop_class
+from agents.controllers.base import ConstantPolicy
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs.actions import physical_to_action
@@ -95,7 +95,7 @@ def test_env_loop_class_is_the_plain_loop_without_env_states():
 def test_lqi_through_the_actuators_removes_the_offset_on_a_heavy_airship():
     """The check's plumbing: the LQI (integral action in its memory) flown through the as-built
     actuators on a 3 % heavy airship in a 3 m/s headwind settles at the station."""
-    from agents.lqr import LQIPolicy
+    from agents.controllers.lqr.policies import LQIPolicy
 
     heavy = AirshipModel(AirshipModel().params.with_heaviness(0.03))
     lqi = LQIPolicy.design(wind_max=4.0)
@@ -110,10 +110,10 @@ def test_lqi_through_the_actuators_removes_the_offset_on_a_heavy_airship():
     ("integrator", True, 12 + 3), ("actuators", True, 12 + 7), ("command_delay", True, 12 + 7),
     ("observe_actuators", True, 12 + 7), ("observe_disturbance", True, 12 + 6)])
 def test_each_env_state_alone_gets_the_env_loop(trim, option, value, n_plant):
-    """Each option of :data:`agents.env_loop.LOOP_KWARGS` alone (the integrator of a ``v1``
+    """Each option of :data:`agents.closed_loop.loop.LOOP_KWARGS` alone (the integrator of a ``v1``
     env without actuators or delay among them) gives the env's loop with its states, not the
     memoryless plain loop; so does the check's default loop of a policy trained with it."""
-    from agents.env_loop import LOOP_KWARGS, loop_kwargs
+    from agents.closed_loop.loop import LOOP_KWARGS, loop_kwargs
 
     assert option in LOOP_KWARGS
     kw = {option: value, "turbulence": 1.0, "sensor_noise": True}
@@ -136,8 +136,8 @@ def test_each_env_state_alone_gets_the_env_loop(trim, option, value, n_plant):
 def test_a_v1_policy_without_its_config_gets_the_integrators_loop(monkeypatch):
     """A policy that acts on 24 entries (v0's 21 and the integrator's 3) but carries no
     training config (a run folder without config.yml) is given the loop with the integrator."""
-    import agents.env_loop as env_loop
-    from agents.closed_loop import check_policy
+    import agents.closed_loop.check as check
+    from agents.closed_loop.check import check_policy
 
     seen = []
 
@@ -156,7 +156,7 @@ def test_a_v1_policy_without_its_config_gets_the_integrators_loop(monkeypatch):
         def act(self, obs):
             raise AssertionError("not reached")
 
-    monkeypatch.setattr(env_loop, "env_loop_class", record)
+    monkeypatch.setattr(check, "env_loop_class", record)
     with pytest.raises(Stop):
         check_policy(V1Stub())
     assert seen == [{"integrator": True}]

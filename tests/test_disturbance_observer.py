@@ -10,8 +10,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.env_loop import EnvLoop
-from agents.policies import ConstantPolicy, observation_kwargs
+from agents.closed_loop.loop import EnvLoop
+from agents.controllers.base import ConstantPolicy, observation_kwargs
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs.actions import physical_to_action

@@ -76,17 +76,17 @@ def test_roles_become_api_links_or_code():
     md = env_pages.roles_to_markdown(
         ":func:`airship_gym.envs.actions.action_to_physical` "
         ":class:`~airship_gym.parameters.ParameterDistribution` :mod:`.kernels` "
-        ":data:`AIRSHIP_OBS` :mod:`agents.asymmetric`", ctx)
+        ":data:`AIRSHIP_OBS` :mod:`agents.controllers.ppo.asymmetric`", ctx)
     assert md == ("[`airship_gym.envs.actions.action_to_physical`]"
                   "[airship_gym.envs.actions.action_to_physical] "
                   "[`ParameterDistribution`][airship_gym.parameters.uncertainty."
-                  "ParameterDistribution] `kernels` `AIRSHIP_OBS` `agents.asymmetric`")
+                  "ParameterDistribution] `kernels` `AIRSHIP_OBS` `agents.controllers.ppo.asymmetric`")
 
 
 def test_links_to_files_outside_docs_become_code():
     f = env_pages.outside_links_to_code
-    assert f("[`agents/asymmetric.py`](../agents/asymmetric.py)", "agents.md") == \
-        "`agents/asymmetric.py`"
+    assert f("[`agents/controllers/ppo/asymmetric.py`](../agents/asymmetric.py)", "agents.md") == \
+        "`agents/controllers/ppo/asymmetric.py`"
     assert f("[the config](../../agents/a.yml#L3)", "studies/x.md") == \
         "the config (`agents/a.yml`)"
     assert f("[model](../model.md#a)", "studies/x.md") == "[model](../model.md#a)"
@@ -113,6 +113,6 @@ def test_the_site_builds_in_strict_mode(tmp_path):
             assert f">{section}<" in html, (env_id, section)
     api = (site / "api" / "envs" / "index.html").read_text()
     assert 'id="airship_gym.envs.station_keeping.StationKeepingEnv"' in api
-    assert 'id="agents.policies.load_policy"' in (site / "api" / "agents" /
+    assert 'id="agents.controllers.registry.load_policy"' in (site / "api" / "agents" /
                                                   "index.html").read_text()
     assert "Earlier in-place changes" in (site / "changelog" / "index.html").read_text()

@@ -320,7 +320,7 @@ def test_ziggurat_streams_are_deterministic_and_independent_per_seed():
 
 
 def test_benchmark_clock_is_checked_before_any_work():
-    from airship_gym.benchmarks.envs import CLOCKS, bench_vector_env
+    from agents.experiments.benchmarks.envs import CLOCKS, bench_vector_env
 
     assert set(CLOCKS) == {"wall", "cpu"}
     with pytest.raises(ValueError, match="clock must be one of"):

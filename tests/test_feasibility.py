@@ -123,7 +123,7 @@ def test_bad_input_is_refused_naming_it():
 
 # ---------------------------------------------------------------------------- suites, reports
 def test_suites_mark_each_episode_and_skip_airships_the_env_draws():
-    from agents.suites import EpisodeSpec, feasible_under, make_suite, with_feasibility
+    from agents.evaluation.suites import EpisodeSpec, feasible_under, make_suite, with_feasibility
 
     light = P0.replace(a_x=-0.05).with_heaviness(-0.1)
     specs = [EpisodeSpec(0, 1, CALM, 0.0, 0), EpisodeSpec(1, 2, CALM, 0.0, 0, "light", light)]
@@ -149,7 +149,7 @@ def _episode(i, cls, twr, bin_=0, airship="nominal"):
 
 
 def test_reports_score_the_feasible_cases_and_list_the_others():
-    from agents.eval_lib import _feasibility_report, markdown_comparison, summarize
+    from agents.evaluation.episodes import _feasibility_report, markdown_comparison, summarize
 
     eps = [_episode(0, FEASIBLE, 1.0), _episode(1, FEASIBLE, 0.8, 1),
            _episode(2, REVERSIBLE_ONLY, 0.2, 0, "light_az+"), _episode(3, INFEASIBLE, 0.0, 1)]

@@ -9,16 +9,13 @@ import numpy as np
 import pytest
 import torch
 
-from agents.closed_loop import ClosedLoop, participation
-from agents.policies import PPOPolicy, load_policy
-from agents.train_lib import (
-    load_hyperparams,
-    make_model,
-    make_training_env,
-    train,
-    with_registered_env_kwargs,
-)
-from agents.warm_start import warm_start
+from agents.closed_loop.check import participation
+from agents.closed_loop.loop import ClosedLoop
+from agents.controllers.ppo.policy import PPOPolicy
+from agents.controllers.registry import load_policy
+from agents.training.hyperparams import load_hyperparams, with_registered_env_kwargs
+from agents.training.train import make_model, make_training_env, train
+from agents.training.warm_start import warm_start
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs import ROBUST_ENV_ID
@@ -131,7 +128,7 @@ def test_warm_start_puts_the_source_on_the_newest_frame():
 
 
 def _robust_folder():
-    from agents.warm_start import resolve_source
+    from agents.training.warm_start import resolve_source
 
     return resolve_source("robust") / "model.zip"
 
@@ -168,7 +165,7 @@ def test_a_stacked_run_saves_loads_and_resumes_exactly(tmp_path, monkeypatch):
     """Train 2 frames a little, interrupted in an update and resumed: the weights equal the
     uninterrupted run's bit for bit (the frames in flight are part of the checkpoint), and
     the folder loads as a 2-frame policy."""
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     kw = {"seed": 0, "total_timesteps": 1024, "checkpoint_every": 256, "eval_every": None,
           "progress_bar": False, "command": "test",

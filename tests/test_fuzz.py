@@ -721,7 +721,7 @@ def test_a_policy_folder_loads_whole_or_names_its_bad_part(tmp_path_factory, mod
     normalizer are one run's, the config reads, and the env observes what the policy needs
     (a ``v0`` policy flies in a ``v1`` env, not the reverse); else ``FileNotFoundError`` or
     ``ValueError`` naming the part or the folder."""
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     folder = tmp_path_factory.mktemp("policy")
     for name, kind in (("model.zip", model), ("vecnormalize.pkl", stats), ("config.yml", config)):
@@ -749,7 +749,7 @@ def test_a_policy_folder_loads_whole_or_names_its_bad_part(tmp_path_factory, mod
                       st.sampled_from(["", ".", "/", "lqr ", "LQR", "robust/", "nominal.zip",
                                        "pretrained ", "trim_hold", "ckpt_1.zip"])))
 def test_a_policy_spec_is_a_known_name_or_a_loadable_path_else_refused_naming_it(spec):
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     known = ("lqr", "lqi", "trim-hold", "trim_hold", "pretrained", "robust", "nominal")
     if isinstance(spec, str) and spec in known:
@@ -766,7 +766,7 @@ def test_a_policy_spec_is_a_known_name_or_a_loadable_path_else_refused_naming_it
 
 
 # ---------------------------------------------------------------------------- sweep file
-from agents.sweep import SWEEP_KEYS  # noqa: E402
+from agents.experiments.sweep import SWEEP_KEYS  # noqa: E402
 
 SWEEP = {"set": {"n_envs": 4, "n_steps": 64, "batch_size": 128, "n_epochs": 1},
          "space": {"smoothness_coef": {"grid": [1.0]}}, "seeds": [1], "timesteps": 2048,
@@ -794,7 +794,7 @@ def test_a_sweep_file_is_read_whole_or_refused_naming_its_key(changes):
     """Any values of any keys of a sweep file (and unknown keys): ``load_sweep`` reads it (and
     the spec holds the values as given) or raises ``ValueError`` naming a key it was given,
     before any trial or Ray."""
-    from agents.sweep import load_sweep
+    from agents.experiments.sweep import load_sweep
 
     data = {**SWEEP, **changes}
     try:
@@ -817,7 +817,7 @@ def test_a_sweep_file_is_read_whole_or_refused_naming_its_key(changes):
 @given(text=st.one_of(st.text(max_size=40), st.sampled_from([
     "", "- a\n- b\n", "space: [1\n", "seeds: [1]\n", "\x00", "space: {x: {grid: [1]}}\n"])))
 def test_a_sweep_file_that_is_no_mapping_is_refused_naming_the_file(tmp_path_factory, text):
-    from agents.sweep import load_sweep
+    from agents.experiments.sweep import load_sweep
 
     path = tmp_path_factory.mktemp("sweep") / "s.yml"
     path.write_text(text, encoding="utf-8", errors="surrogatepass")

@@ -1,14 +1,21 @@
-"""The package layout: no import circle, every module importable on its own, the old module
-paths still importable.
+"""The package layout: no import circle (the imports inside functions counted), every module
+importable on its own, each layer importing only the layers before it, and no module left at an
+old path.
 
-The layers, in the order the data flows: ``parameters`` (and its uncertainty) -> ``dynamics``
--> ``simulation`` (simulator and wind) -> ``analysis`` -> ``envs`` (with the vector env and its
-SB3 adapter) -> ``agents``; ``util`` is shared by all of them and ``benchmarks`` measures them.
+``airship_gym``, in the order the data flows: ``parameters`` (and its uncertainty) ->
+``dynamics`` -> ``simulation`` (simulator and wind) -> ``analysis`` -> ``envs`` (with the
+vector env and its SB3 adapter); ``util`` is shared by all of them; it never imports
+``agents``.
+
+``agents``, by what it does: ``controllers`` (the interface, the registry, PPO, LQR, MPC) <-
+``evaluation`` <- ``training`` <- ``experiments``; ``closed_loop`` depends on the controllers
+through their interface (``agents.controllers.base``) alone; ``io`` is shared by all of them.
 """
 
 from __future__ import annotations
 
 import ast
+import importlib.util
 import os
 import subprocess
 import sys
@@ -19,15 +26,28 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("airship_gym", "agents")
-#: Where the layers may import from (besides the standard library and third parties): each
-#: layer only from the layers before it, and from ``util``.
+#: Where the layers of ``airship_gym`` may import from (besides the standard library and third
+#: parties): each layer only from the layers before it, and from ``util``.
 LAYERS = ["util", "parameters", "dynamics", "simulation", "analysis", "envs"]
-#: The old module paths, now thin re-exports of their new homes.
-MOVED = {"airship_gym.params": "airship_gym.parameters.airship",
-         "airship_gym.uncertainty": "airship_gym.parameters.uncertainty",
-         "airship_gym.simulator": "airship_gym.simulation.simulator",
-         "airship_gym.wind": "airship_gym.simulation.wind",
-         "airship_gym.vector": "airship_gym.envs.vector"}
+#: Where the sub-packages of ``agents`` may import from, within ``agents`` (each may import
+#: ``airship_gym``).
+AGENT_LAYERS = {
+    "io": set(),
+    "controllers": {"io"},
+    "evaluation": {"io", "controllers"},
+    "training": {"io", "controllers", "evaluation"},
+    "closed_loop": {"io", "controllers"},
+    "experiments": {"io", "controllers", "evaluation", "training", "closed_loop"},
+}
+#: The modules the closed-loop check may reach of ``agents.controllers``: the interface.
+INTERFACE = {"agents.controllers", "agents.controllers.base"}
+#: Module paths that moved; nothing may stand there any more (no re-exporting shim).
+OLD_PATHS = ("airship_gym.params", "airship_gym.uncertainty", "airship_gym.simulator",
+             "airship_gym.wind", "airship_gym.vector", "airship_gym.benchmarks",
+             "agents.aggregate", "agents.asymmetric", "agents.curriculum", "agents.env_loop",
+             "agents.eval_lib", "agents.lqr", "agents.policies", "agents.rollout_lib",
+             "agents.smooth_ppo", "agents.suites", "agents.sweep", "agents.symmetric",
+             "agents.train_lib", "agents.warm_start", "agents.zoo")
 
 
 def _modules() -> dict[str, Path]:
@@ -116,36 +136,68 @@ def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return out
 
 
+def _graph(lazy: bool) -> dict[str, set[str]]:
+    return {m: _imports(m, p, lazy) for m, p in MODULES.items()}
+
+
 @pytest.mark.parametrize("lazy", [False, True], ids=["at-import", "with-lazy-imports"])
 def test_no_import_circle(lazy):
     """Not at import time (a circular ImportError waiting for the right entry point, whatever
-    module a program imports first), and in ``airship_gym`` not through the imports inside
-    functions either (the vector env and its SB3 adapter imported each other that way)."""
-    mods = {m: p for m, p in MODULES.items() if not lazy or m.startswith("airship_gym")}
-    graph = {m: _imports(m, p, lazy) & set(mods) for m, p in mods.items()}
-    assert _cycles(graph) == []
-    assert "airship_gym.envs.sb3" not in graph["airship_gym.envs.vector"]
+    module a program imports first), and not through the imports inside functions either (the
+    vector env and its SB3 adapter, the closed loop and its env loop, the policies and the LQR
+    imported each other that way)."""
+    assert _cycles(_graph(lazy)) == []
+    assert "airship_gym.envs.sb3" not in _graph(True)["airship_gym.envs.vector"]
 
 
 def test_layers_import_only_the_layers_before_them():
     """``parameters`` imports only ``util``; ``dynamics`` also ``parameters``; and so on up to
-    ``envs``; none of them imports ``agents`` or ``benchmarks``."""
+    ``envs``; no module of ``airship_gym`` imports ``agents``."""
     for m, p in MODULES.items():
         parts = m.split(".")
-        if parts[0] != "airship_gym" or len(parts) < 2 or parts[1] not in LAYERS:
+        if parts[0] != "airship_gym":
             continue
-        rank = LAYERS.index(parts[1])
         for t in _imports(m, p, lazy=True):
             tp = t.split(".")
-            assert tp[0] == "airship_gym" and len(tp) > 1, (m, t)
-            assert tp[1] in LAYERS[:rank + 1], f"{m} imports {t}, a later layer"
+            assert tp[0] == "airship_gym", f"{m} imports {t}"
+            if len(parts) < 2 or parts[1] not in LAYERS:
+                continue
+            rank = LAYERS.index(parts[1])
+            assert len(tp) > 1 and tp[1] in LAYERS[:rank + 1], f"{m} imports {t}, a later layer"
 
 
-def test_the_top_level_holds_the_subpackages_and_the_moved_paths_only():
+def test_agents_layers_import_only_the_layers_before_them():
+    """``controllers`` <- ``evaluation`` <- ``training`` <- ``experiments``, ``closed_loop``
+    on the controllers' interface alone, the imports inside functions included."""
+    subs = {p.name for p in (ROOT / "agents").iterdir() if (p / "__init__.py").exists()}
+    subs |= {p.stem for p in (ROOT / "agents").glob("*.py") if p.stem != "__init__"}
+    assert subs == set(AGENT_LAYERS)
+    for m, p in MODULES.items():
+        parts = m.split(".")
+        if parts[0] != "agents" or len(parts) < 2:
+            continue
+        allowed = AGENT_LAYERS[parts[1]] | {parts[1]}
+        for t in _imports(m, p, lazy=True):
+            tp = t.split(".")
+            if tp[0] != "agents" or len(tp) < 2:
+                continue
+            assert tp[1] in allowed, f"{m} imports {t}, a layer after its own"
+            if parts[1] == "closed_loop" and tp[1] == "controllers":
+                assert t in INTERFACE, f"{m} imports {t}, not the controllers' interface"
+
+
+def test_no_module_at_an_old_path():
+    """The old module paths are gone (no re-exporting shims); the top levels hold the
+    sub-packages (and ``agents.io``) alone."""
     loose = sorted(p.stem for p in (ROOT / "airship_gym").glob("*.py") if p.stem != "__init__")
-    assert loose == sorted(m.rpartition(".")[2] for m in MOVED)
-    for old in MOVED:
-        assert "Moved to" in MODULES[old].read_text().split('"""')[1]
+    assert loose == []
+    loose = sorted(p.stem for p in (ROOT / "agents").glob("*.py") if p.stem != "__init__")
+    assert loose == ["io"]
+    for old in OLD_PATHS:
+        assert old not in MODULES and importlib.util.find_spec(old) is None, old
+    for m, p in MODULES.items():
+        doc = ast.get_docstring(ast.parse(p.read_text())) or ""
+        assert not doc.startswith("Moved to"), m
 
 
 def _run_fresh(code: str) -> tuple[str, int, str]:
@@ -154,21 +206,20 @@ def _run_fresh(code: str) -> tuple[str, int, str]:
     return code, r.returncode, (r.stderr.strip().splitlines() or [""])[-1]
 
 
-#: Entry points imported first in a fresh interpreter: the package, the two modules that were
-#: an import circle, and the re-exports of the old paths (each module as the first import is
-#: the static check's job: one interpreter per module is 60 of them).
-ENTRY_POINTS = ("airship_gym", "airship_gym.envs.vector", "airship_gym.envs.sb3",
-                "airship_gym.vector")
+#: Entry points imported first in a fresh interpreter: the packages and the modules that were
+#: import circles (each module as the first import is the static check's job: one interpreter
+#: per module is 80 of them).
+ENTRY_POINTS = ("airship_gym", "airship_gym.envs.vector", "airship_gym.envs.sb3", "agents",
+                "agents.closed_loop.loop", "agents.controllers.lqr.policies",
+                "agents.controllers.registry", "agents.controllers.mpc")
 
 
 def test_modules_import_in_a_fresh_interpreter():
     """Each entry point as the first import of a new interpreter, and one interpreter that
     imports every module of both packages (modules needing an optional dependency that is not
     installed are left out)."""
-    import importlib.util
-
-    optional = {"airship_gym.envs.sb3": "stable_baselines3", "agents.zoo": "rl_zoo3",
-                "airship_gym.benchmarks": "stable_baselines3"}
+    optional = {"airship_gym.envs.sb3": "stable_baselines3", "agents.training.zoo": "rl_zoo3",
+                "agents.experiments.benchmarks": "stable_baselines3"}
     missing = {m for m, dep in optional.items() if importlib.util.find_spec(dep) is None}
     every = [m for m in MODULES if not any(m == x or m.startswith(x + ".") for x in missing)]
     codes = [f"import {m}" for m in ENTRY_POINTS if m not in missing]
@@ -176,20 +227,3 @@ def test_modules_import_in_a_fresh_interpreter():
     with ThreadPoolExecutor(max_workers=2) as pool:
         failed = [(c[:60], err) for c, rc, err in pool.map(_run_fresh, codes) if rc]
     assert failed == []
-
-
-def test_the_old_module_paths_give_the_same_objects():
-    import importlib
-
-    for old, new in MOVED.items():
-        o, n = importlib.import_module(old), importlib.import_module(new)
-        assert o.__all__ and all(getattr(o, k) is getattr(n, k) for k in n.__all__)
-    from airship_gym.envs import sb3
-    from airship_gym.vector import StationKeepingSB3VecEnv, make_sb3_vec_env
-
-    assert StationKeepingSB3VecEnv is sb3.StationKeepingSB3VecEnv
-    assert make_sb3_vec_env is sb3.make_sb3_vec_env
-    from airship_gym.parameters.airship import _DEGREE_FIELDS as moved
-    from airship_gym.params import _DEGREE_FIELDS  # private names too
-
-    assert _DEGREE_FIELDS is moved

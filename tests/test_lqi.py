@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.eval_lib import run_episodes
-from agents.lqr import (
+from agents.controllers.base import ConstantPolicy, Memoryless
+from agents.controllers.lqr.policies import (
     ERROR_LIMITS,
     LQIPolicy,
     LQRPolicy,
@@ -19,9 +19,10 @@ from agents.lqr import (
     saturate,
     virtual_to_physical,
 )
-from agents.policies import ConstantPolicy, Memoryless, load_policy
-from agents.rollout_lib import rollout
-from agents.suites import EpisodeSpec
+from agents.controllers.registry import load_policy
+from agents.evaluation.episodes import run_episodes
+from agents.evaluation.rollouts import rollout
+from agents.evaluation.suites import EpisodeSpec
 from airship_gym import AirshipModel
 from airship_gym.dynamics import core
 from airship_gym.envs.actions import action_to_physical, physical_to_action
@@ -345,7 +346,7 @@ def test_the_lqi_gain_is_the_riccati_gain_of_bryson_s_weights(lqi):
     exactly that gain, split into ``K`` and ``K_i``."""
     from scipy.linalg import solve_continuous_are
 
-    from agents.lqr import lqi_gain
+    from agents.controllers.lqr.policies import lqi_gain
 
     s = lqi.schedule
     i = _grid(s, 3.0)
@@ -391,7 +392,7 @@ def test_the_wind_frame_turns_into_any_wind_above_calm_and_stays_north_below():
     west) is 1 m to the left of the wind axis (0, -1) with the heading state -pi/2; in
     0.25 m/s it stays (1, 0) with heading 0; a 2 m/s wind from the north-east turns it by
     pi/4."""
-    from agents.lqr import CALM, _wind_frame_state
+    from agents.controllers.lqr.policies import CALM, _wind_frame_state
 
     assert CALM == 0.3
 
@@ -498,7 +499,7 @@ def test_the_default_designs_cover_the_env_s_default_winds(monkeypatch):
     winds the default episodes draw."""
     import inspect
 
-    import agents.lqr as lqr_module
+    import agents.controllers.lqr.policies as lqr_module
     from airship_gym.envs import StationKeepingEnv
 
     class Asked(Exception):
@@ -530,7 +531,7 @@ def test_the_schedules_are_looked_up_at_the_horizontal_wind_speed_whatever_the_h
     """The LQR, the LQI and trim-hold look their gains up at the estimated horizontal wind
     speed: 2.5 m/s whether it blows from ahead, abeam or the quarter, and a vertical wind
     (0.4 m/s, on the heading frame's down axis) does not enter it."""
-    from agents.lqr import TrimHoldPolicy
+    from agents.controllers.lqr.policies import TrimHoldPolicy
 
     hold = TrimHoldPolicy(schedule, nominal)
     for psi in (0.0, 1.0, math.pi / 2, -2.5):
@@ -576,7 +577,7 @@ def test_augment_by_hand_on_the_smallest_plant_and_refuses_a_smaller_one():
 def test_schedule_tables_are_interpolated_linearly_and_held_beyond_the_grid():
     """``_interpolate``: linear between grid speeds, the end values held outside the grid
     (a wind above the last design speed flies its gains), for tables of any rank."""
-    from agents.lqr import _interpolate
+    from agents.controllers.lqr.policies import _interpolate
 
     speeds = np.array([0.0, 1.0, 2.0, 4.0])
     vec = 10.0 * speeds

@@ -139,8 +139,8 @@ def test_unconstrained_qp_returns_the_lqr_feedback():
 def test_oracle_holds_constraints_in_closed_loop():
     """Every command the oracle asks for lies within the actuator ranges (before the env's
     clip), and the surfaces never move faster than their rate limit."""
-    from agents.eval_lib import run_episodes
-    from agents.suites import make_suite
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import make_suite
 
     specs = [make_suite("small")[i] for i in (5, 95)]  # a light and a strong wind
     pol = MPCController("oracle")
@@ -181,7 +181,7 @@ def test_deployable_is_offset_free_and_its_observer_converges():
 
 
 def test_registry_and_load_policy():
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     assert load_policy("mpc").variant == "deployable"
     assert load_policy("mpc-oracle").privileged
@@ -200,8 +200,8 @@ def test_config_horizon():
 
 
 def test_episodes_spread_over_processes_are_the_same_episodes():
-    from agents.eval_lib import evaluate_policy_on_suite
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
+    from agents.evaluation.episodes import evaluate_policy_on_suite
 
     lqr = load_policy("lqr")
     one = evaluate_policy_on_suite(lqr, "smoke", progress=False, feasibility=False)
@@ -214,7 +214,7 @@ def test_episodes_spread_over_processes_are_the_same_episodes():
 def test_rollouts_tell_the_oracle_the_truth_and_its_plan_starts_there():
     """The rollout loop gives the oracle the true state: its plan's first state is the env's
     state before each step (checked on the last step)."""
-    from agents.rollout_lib import rollout
+    from agents.evaluation.rollouts import rollout
 
     pol = make_controller("mpc-oracle")
     r = rollout(pol, seed=4, wind_ned=(-3.0, 0.0, 0.0), max_episode_steps=30)

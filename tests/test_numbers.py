@@ -2,7 +2,7 @@
 distribution against values derived by hand from their formulas (never by calling the compiled
 function under test for the expected value).
 
-The formulas (docs/environment.md, :mod:`airship_gym.envs.rewards`, :mod:`agents.eval_lib`,
+The formulas (docs/environment.md, :mod:`airship_gym.envs.rewards`, :mod:`agents.evaluation.episodes`,
 :func:`airship_gym.envs.sampling.sample_episode`):
 
 - position ``w_p / (1 + d / R)``, attitude ``-w_a (phi^2 + theta^2)``, rates
@@ -180,7 +180,7 @@ def test_the_termination_penalty_is_paid_on_the_terminating_step_only():
 
 # ---------------------------------------------------------------------------- metrics
 class _ScriptedVectorEnv:
-    """A stand-in for the vector env in :func:`agents.eval_lib.run_episodes`: the CV follows a
+    """A stand-in for the vector env in :func:`agents.evaluation.episodes.run_episodes`: the CV follows a
     given path (positions per step), each episode ending where the script says."""
 
     path: np.ndarray = np.zeros((0, 0, 3))  # (N, T, 3)
@@ -231,8 +231,8 @@ class _Constant:
 
 def _run(monkeypatch, path, ends=None, actions=(np.zeros(7),)):
     import airship_gym.envs.vector
-    from agents.eval_lib import run_episodes
-    from agents.suites import EpisodeSpec
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import EpisodeSpec
 
     monkeypatch.setattr(_ScriptedVectorEnv, "path", np.asarray(path, dtype=float))
     monkeypatch.setattr(_ScriptedVectorEnv, "ends", dict(ends or {}))
@@ -318,7 +318,7 @@ def test_percentiles_and_rms_of_a_ramp(monkeypatch):
 
 
 def test_summary_is_the_mean_over_episodes(monkeypatch):
-    from agents.eval_lib import summarize
+    from agents.evaluation.episodes import summarize
 
     path = [[(3.0, 0.0, 4.5)] * 10, [(3.0, 0.0, 3.5)] * 10, [(0.0, 0.0, 0.0)] * 10]
     res = _run(monkeypatch, path, ends={2: 4})
@@ -469,7 +469,7 @@ def test_sensor_standard_deviations_in_si_units_by_hand():
 # ---------------------------------------------------------------------------- hyperparameters
 @pytest.mark.parametrize("key", ["gamma", "gae_lambda"])
 def test_discounts_are_in_the_half_open_unit_interval(key):
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     for bad in (0, 0.0, -0.5, 1.0000001):
         with pytest.raises(ValueError, match=rf"{key} must be a number in \(0, 1\]"):
@@ -480,7 +480,7 @@ def test_discounts_are_in_the_half_open_unit_interval(key):
 def test_batch_size_must_divide_the_rollout_not_the_steps_per_env():
     """4 envs x 48 steps = 192 = 3 x 64: a batch of 64 divides the rollout (not 48); 4 x 40 =
     160 is not a multiple of 64."""
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     hp = load_hyperparams(overrides={"n_envs": 4, "n_steps": 48, "batch_size": 64})
     assert hp["batch_size"] == 64
@@ -531,7 +531,7 @@ def test_the_default_sweep_includes_its_largest_wind():
     """Calm air once, then 1, 2, .., 5 m/s from each of the three directions: 1 + 5 x 3 = 16
     cases, the last a 5 m/s crosswind from the east, ``(0, -5, 0)`` NED (the air moves west);
     a step of 2.5 m/s gives 2.5 and 5; a step equal to the maximum gives that wind alone."""
-    from agents.closed_loop import default_sweep
+    from agents.closed_loop.check import default_sweep
 
     cases = default_sweep(5.0, 1.0)
     assert len(cases) == 16 and cases[0].speed == 0.0 and cases[0].direction == "calm"
@@ -557,7 +557,7 @@ def test_the_default_sweep_includes_its_largest_wind():
 def test_the_uncertainty_ramp_is_in_the_half_open_unit_interval():
     """``uncertainty_ramp`` is the fraction of the run the curriculum widens over, in (0, 1]:
     1 (widening over the whole run) is accepted, 0 and 1.0000001 are refused."""
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     assert load_hyperparams(overrides={"uncertainty_ramp": 1})["uncertainty_ramp"] == 1
     assert load_hyperparams(overrides={"uncertainty_ramp": 1.0})["uncertainty_ramp"] == 1.0
@@ -573,8 +573,8 @@ def test_the_suites_blow_the_env_s_vertical_wind_and_run_its_episode_length():
     (``EpisodeConfig.wind_vertical_max``) and the episodes are the registered 1200 steps
     (120 s at 0.1 s). Zero commands in calm air leave the neutrally buoyant airship where it
     started (within 10 m of the station), so it runs to truncation."""
-    from agents.eval_lib import evaluate_policy_on_suite, run_episodes
-    from agents.suites import EpisodeSpec, make_suite
+    from agents.evaluation.episodes import evaluate_policy_on_suite, run_episodes
+    from agents.evaluation.suites import EpisodeSpec, make_suite
     from airship_gym.envs import MAX_EPISODE_STEPS
 
     assert EpisodeConfig.wind_vertical_max == 0.5 and MAX_EPISODE_STEPS == 1200
@@ -714,7 +714,7 @@ def test_the_policy_normalizer_by_hand():
     ((3 - 1) / 2 = 1); the network sees it clipped to +/-clip_obs (here 8)."""
     from stable_baselines3 import PPO
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     model = PPO("MlpPolicy", StationKeepingEnv(), n_steps=64, batch_size=64, device="cpu")
     mean, var = np.zeros(21), np.ones(21)
@@ -840,7 +840,7 @@ def test_an_episode_config_s_turbulence_is_discretized_at_the_env_s_step_by_defa
 def test_counts_of_one_are_valid_hyperparameters_and_zero_is_not():
     """``n_envs``, ``n_steps``, ``batch_size`` and ``n_timesteps`` are positive integers: one
     env stepping 64 times in batches of 64 is a valid (if slow) configuration."""
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     hp = load_hyperparams(overrides={"n_envs": 1, "n_steps": 64, "batch_size": 64,
                                      "n_timesteps": 1})
@@ -868,9 +868,9 @@ def test_the_episode_return_is_the_sum_of_the_env_s_rewards():
     sphere's edge or the time limit)."""
     import gymnasium as gym
 
-    from agents.eval_lib import run_episodes
-    from agents.policies import ConstantPolicy
-    from agents.suites import EpisodeSpec
+    from agents.controllers.base import ConstantPolicy
+    from agents.evaluation.episodes import run_episodes
+    from agents.evaluation.suites import EpisodeSpec
 
     pol = ConstantPolicy([-1.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     spec = EpisodeSpec(index=0, seed=11, wind_ned=(0.0, -2.0, 0.0), wind_speed=2.0, wind_bin=0)
@@ -890,7 +890,7 @@ def test_the_training_normalizer_takes_the_block_s_settings_over_sb3_s_defaults(
     """Without a ``normalize`` block: observations and rewards normalized, observations
     clipped at 10 (SB3's defaults, as the committed block writes them out); a block's
     ``clip_obs`` and ``norm_reward`` replace them; the discount is the block's ``gamma``."""
-    from agents.train_lib import make_training_env
+    from agents.training.train import make_training_env
 
     base = {"n_envs": 2, "gamma": 0.97}
     v = make_training_env(base, seed=0)
@@ -940,7 +940,7 @@ def test_the_lqr_gain_of_a_double_integrator_is_its_closed_form():
     """``x'' = v`` with Bryson weights ``q_i = 1 / s_i^2``, ``rho = 1 / r^2``: the Riccati
     solution gives ``K = [sqrt(q1 / rho), sqrt(q2 / rho + 2 sqrt(q1 / rho))]``; with
     ``s = (2, 0.5)`` and ``r = 3`` that is ``[1.5, sqrt(39)]``."""
-    from agents.lqr import lqr_gain
+    from agents.controllers.lqr.policies import lqr_gain
 
     K = lqr_gain(np.array([[0.0, 1.0], [0.0, 0.0]]), np.array([[0.0], [1.0]]),
                  state_scale=[2.0, 0.5], input_scale=[3.0])
@@ -953,7 +953,7 @@ def test_the_lqr_of_a_pair_with_an_uncontrollable_integrator_is_the_controllable
     exists for the whole pair). The gain is the double integrator's closed form, with nothing
     on the third state, and in a rotated basis the same gain rotated; the loop keeps the
     uncontrollable pole at 0 and puts the other two where the closed form does."""
-    from agents.lqr import lqr_gain
+    from agents.controllers.lqr.policies import lqr_gain
 
     A = np.zeros((3, 3))
     A[0, 1] = 1.0
@@ -977,7 +977,7 @@ def test_the_calm_hover_lqr_leaves_only_its_two_uncontrollable_poles_at_zero():
     """At the calm hover the fins do nothing and the tail motor alone moves the sideways
     motion, roll and yaw: rank 10 of 12. The schedule's gain there stabilizes the other ten
     modes and gives the two that no input moves no feedback (they stay at 0)."""
-    from agents.lqr import controllable_basis, design_schedule
+    from agents.controllers.lqr.policies import controllable_basis, design_schedule
 
     sch = design_schedule(wind_max=0.5)
     A, B, K = sch.A[0], sch.B[0], sch.K[0]

@@ -9,9 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from agents.closed_loop import ClosedLoop
-from agents.env_loop import EnvLoop, env_loop_class
-from agents.policies import ConstantPolicy, observation_kwargs
+from agents.closed_loop.loop import ClosedLoop, EnvLoop, env_loop_class
+from agents.controllers.base import ConstantPolicy, observation_kwargs
 from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs.actions import physical_to_action

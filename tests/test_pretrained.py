@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.closed_loop import check_policy, default_sweep
-from agents.eval_lib import evaluate_policy_on_suite
-from agents.policies import load_policy
+from agents.closed_loop.check import check_policy, default_sweep
+from agents.controllers.registry import load_policy
+from agents.evaluation.episodes import evaluate_policy_on_suite
 
 FOLDER = Path(str(resources.files("agents").joinpath("pretrained/ppo_station_keeping")))
 
@@ -109,7 +109,7 @@ def robust():
 
 
 def test_the_default_policy_is_the_robust_one_and_the_nominal_keeps_a_name(robust, policy):
-    from agents.policies import PRETRAINED
+    from agents.controllers.registry import PRETRAINED
 
     assert PRETRAINED["pretrained"] == PRETRAINED["robust"] == ("ppo_robust", "ppo-robust")
     default = load_policy("pretrained")
@@ -122,7 +122,7 @@ def test_the_default_policy_is_the_robust_one_and_the_nominal_keeps_a_name(robus
 def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(robust):
     """No env keywords: the evaluation and the rollout give a v1 policy the integrator it
     observes (a 21-entry observation would be refused), and it holds the station."""
-    from agents.rollout_lib import rollout
+    from agents.evaluation.rollouts import rollout
 
     r = evaluate_policy_on_suite(robust, "smoke", progress=False)
     assert r["env_kwargs"]["integrator"] is True
@@ -153,7 +153,7 @@ def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
 
 
 def test_shipped_robust_folder_is_complete_and_acts_on_the_v1_observation(robust):
-    from agents.policies import observation_kwargs
+    from agents.controllers.base import observation_kwargs
 
     for name in ("model.zip", "vecnormalize.pkl", "config.yml", "metrics.json",
                  "evaluation_small_as_built.json", "evaluation_mismatch_as_built.json",
@@ -184,8 +184,8 @@ def test_shipped_robust_report_matches_a_fresh_evaluation_as_built(robust):
 def test_shipped_robust_corners_match_the_committed_mismatch_report(robust):
     """The four 10 % heaviness / a_z corners of the committed mismatch table, re-run: the same
     scores (to 0.02) and the same terminations."""
-    from agents.eval_lib import run_episodes, summarize
-    from agents.suites import make_suite
+    from agents.evaluation.episodes import run_episodes, summarize
+    from agents.evaluation.suites import make_suite
 
     shipped = _shipped("mismatch")
     by_airship = shipped["by_airship"]

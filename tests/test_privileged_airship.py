@@ -11,15 +11,11 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from agents.policies import PPOPolicy, load_policy
-from agents.train_lib import (
-    load_hyperparams,
-    make_model,
-    make_training_env,
-    train,
-    with_registered_env_kwargs,
-)
-from agents.warm_start import warm_start
+from agents.controllers.ppo.policy import PPOPolicy
+from agents.controllers.registry import load_policy
+from agents.training.hyperparams import load_hyperparams, with_registered_env_kwargs
+from agents.training.train import make_model, make_training_env, train
+from agents.training.warm_start import warm_start
 from airship_gym import AirshipParams
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.sb3 import StationKeepingSB3VecEnv

@@ -23,7 +23,8 @@ import numpy as np
 import pytest
 import yaml
 
-from agents.train_lib import find_checkpoint, train
+from agents.controllers.ppo.run import find_checkpoint
+from agents.training.train import train
 from tests.helpers import TINY_PPO, load_script
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -144,7 +145,7 @@ def test_a_run_that_ended_on_its_total_exactly_resumes_to_nothing(tmp_path, capl
     run = tmp_path / "run"
     _train(run, total_timesteps=2 * ROLLOUT, checkpoint_every=ROLLOUT)
     before = json.loads((run / "metrics.json").read_text())
-    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+    with caplog.at_level(logging.INFO, logger="agents.training.train"):
         res = _train(run, resume=True, total_timesteps=2 * ROLLOUT, checkpoint_every=ROLLOUT)
     assert res.timesteps == 2 * ROLLOUT
     assert f"complete at {2 * ROLLOUT:,} timesteps: nothing to train" in caplog.text
@@ -154,7 +155,7 @@ def test_a_run_that_ended_on_its_total_exactly_resumes_to_nothing(tmp_path, capl
 
 def test_interrupted_and_resumed_run_equals_the_uninterrupted_one(reference, tmp_path,
                                                                   monkeypatch):
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     run = tmp_path / "run"
     calls = []
@@ -222,7 +223,7 @@ def test_a_truncated_newest_checkpoint_falls_back_to_the_previous_one(reference,
     for p in stale:
         p.write_bytes(b"partial")
     (run / "model.zip").unlink()
-    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+    with caplog.at_level(logging.INFO, logger="agents.training.train"):
         res = _train(run, resume=True)
     assert res.resumed_from == 3584 and res.checkpoint == "manifest_0000003584.json"
     assert len(res.skipped) == 1 and res.skipped[0].startswith("4096 timesteps")
@@ -268,7 +269,7 @@ def test_resume_refuses_settings_that_differ_from_the_stored_config(reference, t
 
 def test_resume_extends_the_total_when_asked(reference, tmp_path, caplog):
     run = _copy(reference, tmp_path)
-    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+    with caplog.at_level(logging.INFO, logger="agents.training.train"):
         res = _train(run, resume=True, total_timesteps=4500)
     assert "extended from 4,000 to 4,500" in caplog.text
     assert res.timesteps == DONE + ROLLOUT * 2  # 4500 rounded up to whole rollouts
@@ -291,7 +292,7 @@ def test_a_config_with_only_the_keys_a_resume_needs_resumes(reference, tmp_path,
     with pytest.raises(ValueError, match="is not a run configuration"):
         _train(run, resume=True, total_timesteps=4500)
     (run / "config.yml").write_text(yaml.safe_dump(minimal))
-    with caplog.at_level(logging.INFO, logger="agents.train_lib"):
+    with caplog.at_level(logging.INFO, logger="agents.training.train"):
         res = _train(run, resume=True, total_timesteps=4500)
     assert "extended from 4,000 to 4,500" in caplog.text
     assert res.resumed_from == DONE and res.timesteps == DONE + ROLLOUT * 2
@@ -299,7 +300,7 @@ def test_a_config_with_only_the_keys_a_resume_needs_resumes(reference, tmp_path,
 
 # ----------------------------------------------------------------------------- failed starts
 def test_a_failed_start_leaves_nothing_a_resume_would_pick_up(tmp_path, monkeypatch, capsys):
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     run = tmp_path / "run"
     # refused before anything is written: an unknown key, a bad value
@@ -348,7 +349,7 @@ def test_the_update_runs_on_the_asked_threads_and_the_rollout_on_one(tmp_path, m
     observation per airship) run on one thread, and so does whatever follows the run."""
     import torch
 
-    from agents.smooth_ppo import SmoothPPO
+    from agents.controllers.ppo.smooth import SmoothPPO
 
     seen = {"update": [], "rollout": []}
     update, collect = SmoothPPO.train, SmoothPPO.collect_rollouts
@@ -545,7 +546,7 @@ def test_a_checkpoint_loads_as_a_policy_with_its_own_normalizer(reference):
     those of ``vecnormalize_<T>.pkl``, not the final ones."""
     import pickle
 
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     final = load_policy(str(reference))
     last = load_policy(str(reference / "checkpoints" / f"ckpt_{DONE:010d}.zip"))

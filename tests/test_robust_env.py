@@ -444,7 +444,7 @@ def test_uncertainty_scale_shrinks_the_draws_about_the_nominal_airship():
 
 
 def test_curriculum_ramps_linearly_then_holds():
-    from agents.curriculum import uncertainty_scale
+    from agents.training.curriculum import uncertainty_scale
 
     assert uncertainty_scale(0, 1000, 0.4) == 0.0
     assert uncertainty_scale(200, 1000, 0.4) == pytest.approx(0.5)

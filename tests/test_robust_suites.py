@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents.eval_lib import run_episodes
-from agents.policies import ConstantPolicy
-from agents.suites import make_suite, mismatch_airships
+from agents.controllers.base import ConstantPolicy
+from agents.evaluation.episodes import run_episodes
+from agents.evaluation.suites import make_suite, mismatch_airships
 from airship_gym import AirshipParams
 from airship_gym.envs.vector import StationKeepingVectorEnv
 from airship_gym.parameters.uncertainty import ParameterDistribution

@@ -1,4 +1,4 @@
-"""One recorded episode written as data and drawn (agents/rollout_lib.py): the files hold the
+"""One recorded episode written as data and drawn (agents/evaluation/rollouts.py): the files hold the
 record to the digit, the plot draws what the record says."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.rollout_lib import plot_rollout, rollout, save_rollout
+from agents.evaluation.rollouts import plot_rollout, rollout, save_rollout
 from airship_gym.dynamics import ACTION_NAMES, STATE_NAMES
 
 
@@ -81,7 +81,7 @@ def test_plot_rollout_draws_the_track_the_wind_and_the_return(tmp_path, monkeypa
 def test_a_rollout_records_every_step_and_its_files_round_trip(tmp_path):
     """A short episode of a constant command: T + 1 states and times dt apart, T actions, the
     physical commands of the action map, and the files of that record."""
-    from agents.policies import ConstantPolicy
+    from agents.controllers.base import ConstantPolicy
     from airship_gym.envs.actions import action_to_physical
 
     a = np.array([0.2, 0.2, 0.1, 0.0, 0.0, 0.0, 0.0])

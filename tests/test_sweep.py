@@ -1,4 +1,4 @@
-"""Sweeps on Ray Tune and the report across seeds (agents/sweep.py, agents/aggregate.py).
+"""Sweeps on Ray Tune and the report across seeds (agents/experiments/sweep.py, agents/experiments/aggregate.py).
 
 The aggregates are checked against numbers derived by hand; the sweeps run tiny trainings
 (4 airships, 256 timesteps per rollout, a few thousand timesteps) on a local Ray, with a
@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import aggregate as agg
-from agents.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams
+from agents.experiments import aggregate as agg
+from agents.experiments.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams
 
 
 def _has(module: str) -> bool:
@@ -353,7 +353,7 @@ def test_sweep_file_reads_as_the_block(tmp_path):
                     "search: optuna\nnum_samples: 4\nmetric: final_rms_horizontal\n")
     spec = load_sweep(path)
     assert spec.name == "s" and spec.mode == "min" and spec.resources == {"cpu": 1.0}
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     hp = trial_hyperparams(spec, {"env_kwargs.wind_max": 3.0, "learning_rate": 2e-4})
     want = load_hyperparams(overrides={"learning_rate": 2e-4, "env_kwargs": {"wind_max": 3.0}})
@@ -382,7 +382,7 @@ def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys, scrip
 
 
 def test_shipped_sweep_files():
-    root = Path(__file__).resolve().parents[1] / "agents" / "sweeps"
+    root = Path(__file__).resolve().parents[1] / "agents" / "experiments" / "sweeps"
     smooth = load_sweep(root / "smoothness.yml")
     assert smooth.space == {"smoothness_coef": {"grid": [1.0, 0.0]}}
     assert smooth.seeds == [1, 2, 3, 4, 5] and smooth.timesteps is None
@@ -395,7 +395,7 @@ def test_shipped_sweep_files():
 def test_windy_summary_counts_the_windy_points_and_their_passes():
     """Calm air (speed 0) is left out of the count (no smooth policy has an equilibrium there)
     and kept in the statuses; all pass only when every windy point passes and there is one."""
-    from agents.sweep import windy_summary
+    from agents.experiments.sweep import windy_summary
 
     def case(direction, speed, status):
         return {"direction": direction, "speed": speed, "policy": {"status": status}}
@@ -419,7 +419,7 @@ def test_param_space_maps_each_kind_to_its_tune_domain():
     a categorical, ``uniform`` and ``loguniform`` their ranges with the file's bounds."""
     from ray.tune.search.sample import Categorical, Float
 
-    from agents.sweep import param_space
+    from agents.experiments.sweep import param_space
 
     spec = load_sweep(tiny(seeds=[1, 2, 3], space={
         "smoothness_coef": {"grid": [1.0, 0.0]}, "gamma": {"choice": [0.98, 0.99]},
@@ -551,8 +551,8 @@ def _tiny_sweep_reports(tmp_path):
                          "metrics.json", "model.zip", "vecnormalize.pkl", "eval_smoke.json",
                          "closed_loop.json", "attempts.jsonl"}
     # a retry on a node without the run folder starts from Tune's copy: the same set
-    from agents.sweep import _restore_from_tune
-    from agents.train_lib import find_checkpoint
+    from agents.controllers.ppo.run import find_checkpoint
+    from agents.experiments.sweep import _restore_from_tune
 
     elsewhere = tmp_path / "elsewhere"
     assert _restore_from_tune(elsewhere, trial.checkpoint) == 2048
@@ -583,7 +583,7 @@ def _kill_after_first_checkpoint(out: Path, session, killed: list,
 
 
 def _killed_worker_is_retried(tmp_path):
-    from agents.train_lib import train
+    from agents.training.train import train
 
     out = tmp_path / "sweep"
     spec = tiny(timesteps=6144, eval_every=None, checkpoint_every=512, closed_loop=False)
@@ -701,7 +701,7 @@ def test_up_to_six_configurations_compare_every_pair_beyond_against_the_best(tmp
 def test_token_advice_names_where_the_token_goes(tmp_path, monkeypatch):
     """The one line of a refused or missing token: where this machine's token comes from
     (never the token itself) and where the head's goes."""
-    from agents.sweep import _token_advice, token_source
+    from agents.experiments.sweep import _token_advice, token_source
 
     for var in ("RAY_AUTH_TOKEN", "RAY_AUTH_TOKEN_PATH"):
         monkeypatch.delenv(var, raising=False)

@@ -437,18 +437,18 @@ def test_sb3_get_wrapper_attr_needs_one_attribute_name(args):
     ({"normalize": {"clip_ob": 5.0}}, r"unknown keys \['clip_ob'\] in hyperparameter normalize"),
 ])
 def test_bad_ppo_and_normalizer_hyperparameters_are_refused_naming_the_key(overrides, match):
-    from agents.train_lib import load_hyperparams
+    from agents.training.hyperparams import load_hyperparams
 
     with pytest.raises(ValueError, match=match):
         load_hyperparams(overrides=overrides)
 
 
 def test_good_schedules_and_clips_are_accepted():
-    from agents.train_lib import _ppo_kwargs, load_hyperparams
+    from agents.training.hyperparams import load_hyperparams, ppo_kwargs
 
     hp = load_hyperparams(overrides={"clip_range": "lin_0.2", "clip_range_vf": None,
                                      "normalize": {"clip_obs": 5.0, "clip_reward": 2}})
-    kw = _ppo_kwargs(hp)
+    kw = ppo_kwargs(hp)
     assert kw["clip_range"](0.5) == pytest.approx(0.1) and kw["learning_rate"](1.0) == 3e-4
     assert hp["normalize"] == {"norm_obs": True, "norm_reward": True, "clip_obs": 5.0,
                                "clip_reward": 2}
@@ -457,13 +457,13 @@ def test_good_schedules_and_clips_are_accepted():
 def test_hyperparameters_without_gamma_or_gae_lambda_take_sb3_s_defaults():
     """A file that leaves out ``gamma`` and ``gae_lambda`` is valid (PPO's own defaults,
     0.99 and 0.95, apply); given, each must lie in (0, 1], 1 included."""
-    from agents.train_lib import _ppo_kwargs, _validate, load_hyperparams
+    from agents.training.hyperparams import load_hyperparams, ppo_kwargs, validate
 
     hp = load_hyperparams()
     for key in ("gamma", "gae_lambda"):
         hp.pop(key)
-    _validate(hp)
-    kw = _ppo_kwargs(hp)
+    validate(hp)
+    kw = ppo_kwargs(hp)
     assert "gamma" not in kw and "gae_lambda" not in kw
     hp = load_hyperparams(overrides={"gamma": 1.0, "gae_lambda": 1})
     assert (hp["gamma"], hp["gae_lambda"]) == (1.0, 1)
@@ -600,7 +600,8 @@ def _policy_folder(tmp_path, files=("model.zip", "vecnormalize.pkl", "config.yml
 
 
 def test_a_complete_policy_loads_and_acts_like_the_shipped_one(tmp_path):
-    from agents.policies import PPOPolicy, load_policy
+    from agents.controllers.ppo.policy import PPOPolicy
+    from agents.controllers.registry import load_policy
 
     ref = load_policy("nominal")
     pol = PPOPolicy.load(_policy_folder(tmp_path), env=StationKeepingEnv())
@@ -615,7 +616,7 @@ def test_a_normalizer_with_a_constant_entry_loads_and_a_negative_variance_does_n
     epsilon keeps it finite); a negative or non-finite one only comes from a damaged file."""
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     d = _policy_folder(tmp_path, ("model.zip", "config.yml"))
     shipped = VecNormalize.load(str(PRETRAINED / "vecnormalize.pkl"),
@@ -633,14 +634,14 @@ def test_a_normalizer_with_a_constant_entry_loads_and_a_negative_variance_does_n
 
 
 def test_a_policy_without_its_normalizer_does_not_load(tmp_path):
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     with pytest.raises(FileNotFoundError, match="no vecnormalize.pkl in .*loads whole"):
         PPOPolicy.load(_policy_folder(tmp_path, ("model.zip",)))
 
 
 def test_a_wrong_object_in_the_normalizer_file_does_not_load(tmp_path):
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     d = _policy_folder(tmp_path, ("model.zip",))
     with open(d / "vecnormalize.pkl", "wb") as fh:
@@ -655,7 +656,7 @@ def test_a_wrong_object_in_the_normalizer_file_does_not_load(tmp_path):
 def test_a_model_of_another_env_does_not_load(tmp_path):
     from stable_baselines3 import PPO
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     d = _policy_folder(tmp_path, ("vecnormalize.pkl",))
     PPO("MlpPolicy", "CartPole-v1", n_steps=64, device="cpu").save(d / "model.zip")
@@ -666,7 +667,7 @@ def test_a_model_of_another_env_does_not_load(tmp_path):
 
 @pytest.mark.parametrize("keep", [0.0, 0.5, 0.99])
 def test_a_truncated_model_does_not_load(tmp_path, keep):
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     d = _policy_folder(tmp_path, ("vecnormalize.pkl",))
     raw = (PRETRAINED / "model.zip").read_bytes()
@@ -679,7 +680,7 @@ def test_a_v1_policy_is_refused_by_a_v0_env(tmp_path):
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    from agents.policies import PPOPolicy
+    from agents.controllers.ppo.policy import PPOPolicy
 
     d = tmp_path / "v1"
     d.mkdir()
@@ -701,7 +702,7 @@ def test_a_v1_policy_is_refused_by_a_v0_env(tmp_path):
     ("lqr", {"wind_max": 100.0}, ValueError, r"wind_max .* in \[0, 13.2892\]"),
 ])
 def test_load_policy_arguments(spec, kw, exc, match):
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     with pytest.raises(exc, match=match):
         load_policy(spec, **kw)
@@ -764,7 +765,7 @@ def test_an_unwritable_out_is_refused_before_the_work(scripts, tmp_path, capsys,
 
 def test_a_policy_that_does_not_load_whole_stops_the_script(scripts, tmp_path, capsys,
                                                             monkeypatch):
-    from agents.policies import load_policy
+    from agents.controllers.registry import load_policy
 
     monkeypatch.setattr(scripts["rollout"], "load_policy", load_policy)
     d = _policy_folder(tmp_path, ("model.zip",))

@@ -11,15 +11,10 @@ import pytest
 import torch
 import yaml
 
-from agents.policies import load_policy
-from agents.train_lib import (
-    load_hyperparams,
-    make_model,
-    make_training_env,
-    train,
-    with_registered_env_kwargs,
-)
-from agents.warm_start import resolve_source, warm_start
+from agents.controllers.registry import load_policy
+from agents.training.hyperparams import load_hyperparams, with_registered_env_kwargs
+from agents.training.train import make_model, make_training_env, train
+from agents.training.warm_start import resolve_source, warm_start
 from airship_gym.envs import ROBUST_ENV_ID
 from tests.helpers import TINY_PPO
 

@@ -1,6 +1,6 @@
-"""rl-zoo3 as a client of agents/hyperparams/ppo.yml: it trains from the file as it stands, with
+"""rl-zoo3 as a client of agents/training/ppo.yml: it trains from the file as it stands, with
 the smoothness phase as its callback, replays, tunes and films the run, and the run loads in
-``agents.policies.load_policy``; train_lib reads the same configuration from the same file.
+``agents.controllers.registry.load_policy``; train_lib reads the same configuration from the same file.
 
 The rl-zoo3 runs are subprocesses of the real command lines, on tiny sizes given by rl-zoo3's
 ``--hyperparams`` overrides.
@@ -46,22 +46,22 @@ def _gymnasium_unpatched_afterwards():
         else:
             m.TimeLimit = v
 
-from agents.policies import load_policy  # noqa: E402
-from agents.smooth_ppo import SmoothPPO  # noqa: E402
-from agents.train_lib import (  # noqa: E402
-    _policy_kwargs,
-    _ppo_kwargs,
+from agents.controllers.ppo.run import zoo_run  # noqa: E402
+from agents.controllers.ppo.smooth import SmoothPPO  # noqa: E402
+from agents.controllers.registry import load_policy  # noqa: E402
+from agents.training.hyperparams import (  # noqa: E402
     from_zoo,
     load_hyperparams,
-    make_model,
-    make_training_env,
+    policy_kwargs_of,
+    ppo_kwargs,
     with_registered_env_kwargs,
 )
-from agents.zoo import SmoothnessCallback, zoo_run  # noqa: E402
+from agents.training.train import make_model, make_training_env  # noqa: E402
+from agents.training.zoo import SmoothnessCallback  # noqa: E402
 from airship_gym.envs import ENV_ID, ROBUST_DEFAULTS, ROBUST_ENV_ID  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-PPO_YML = ROOT / "agents" / "hyperparams" / "ppo.yml"
+PPO_YML = ROOT / "agents" / "training" / "ppo.yml"
 ENV_NAME = ENV_ID.replace("/", "-")  # rl-zoo3's folder and file name of the env
 #: The run of the module's fixture: 3 updates of 4 airships x 256 steps.
 TRAIN_OVERRIDES = ["n_envs:4", "n_steps:256", "batch_size:256"]
@@ -125,7 +125,7 @@ def test_rl_zoo3_and_train_lib_read_the_same_configuration(tmp_path):
         zoo_kwargs, _, callbacks, _ = em._preprocess_hyperparams(em.read_hyperparameters()[0])
         hp = with_registered_env_kwargs(load_hyperparams(env_id=env_id), env_id)
 
-        ours = dict(_ppo_kwargs(hp), policy_kwargs=_policy_kwargs(hp))
+        ours = dict(ppo_kwargs(hp), policy_kwargs=policy_kwargs_of(hp))
         smooth = {k: ours.pop(k) for k in list(ours) if k.startswith("smoothness_")}
         assert smooth == {"smoothness_coef": 1.0}
         theirs = {k: v for k, v in zoo_kwargs.items() if k != "policy"}
@@ -201,7 +201,7 @@ def test_train_lib_reads_rl_zoo3_spelling_as_its_own():
                             "ortho_init=False, log_std_init=-2)",
            "normalize": "{'norm_obs': True, 'norm_reward': False, 'gamma': 0.98}",
            "gamma": 0.98,
-           "callback": [{"agents.zoo.SmoothnessCallback": {"smoothness_coef": 0.5,
+           "callback": [{"agents.training.zoo.SmoothnessCallback": {"smoothness_coef": 0.5,
                                                            "smoothness_epochs": 2}}]}
     assert from_zoo(zoo) == {
         "policy_kwargs": {"net_arch": [64, {"vf": [32]}], "activation_fn": "relu",
@@ -211,9 +211,9 @@ def test_train_lib_reads_rl_zoo3_spelling_as_its_own():
     assert from_zoo({"normalize": True}) == {"normalize": {}}
     assert from_zoo({"normalize": False}) == {"normalize": {"norm_obs": False,
                                                             "norm_reward": False}}
-    assert from_zoo({"callback": "agents.zoo.SmoothnessCallback"}) == {}
+    assert from_zoo({"callback": "agents.training.zoo.SmoothnessCallback"}) == {}
     # an rl-zoo3 override (a callback with another coefficient) replaces the file's
-    assert load_hyperparams(overrides={"callback": [{"agents.zoo.SmoothnessCallback": {
+    assert load_hyperparams(overrides={"callback": [{"agents.training.zoo.SmoothnessCallback": {
         "smoothness_coef": 0.0}}]})["smoothness_coef"] == 0.0
     assert load_hyperparams(overrides={"policy_kwargs": "dict(activation_fn=nn.ELU)"})[
         "policy_kwargs"] == {**legacy["policy_kwargs"], "activation_fn": "elu"}
@@ -227,9 +227,9 @@ def test_train_lib_reads_rl_zoo3_spelling_as_its_own():
     ({"normalize": "dict(norm_obs=True"}, "not a Python expression"),
     ({"normalize": {"gamma": 0.9}, "gamma": 0.99}, "normalize.gamma 0.9"),
     ({"callback": ["rl_zoo3.callbacks.ParallelTrainCallback"]}, "runs only"),
-    ({"callback": [{"agents.zoo.SmoothnessCallback": {"coef": 1.0}}]}, "takes"),
+    ({"callback": [{"agents.training.zoo.SmoothnessCallback": {"coef": 1.0}}]}, "takes"),
     ({"smoothness_coef": 1.0,
-      "callback": [{"agents.zoo.SmoothnessCallback": {"smoothness_coef": 2.0}}]},
+      "callback": [{"agents.training.zoo.SmoothnessCallback": {"smoothness_coef": 2.0}}]},
      "give it once"),
 ])
 def test_from_zoo_refuses_what_it_cannot_read(block, match):
@@ -393,7 +393,7 @@ def test_record_video_films_the_run(zoo_logs, tmp_path):
     logs, _, _ = zoo_logs
     _zoo("record_video", "--algo", "ppo", "--env", ENV_ID, "-f", str(logs), "--exp-id", "1",
          "-n", "30", "--deterministic", "--seed", "0", "-o", str(tmp_path),
-         module="agents.zoo")
+         module="agents.training.zoo")
     (video,) = tmp_path.glob("final-model-ppo-*-step-0-to-step-30.mp4")
     env = gym.make(ENV_ID, render_mode="rgb_array")
     env.reset(seed=0)

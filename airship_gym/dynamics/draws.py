@@ -153,7 +153,7 @@ def parameter_vector(dist: ParameterDistribution, z, scale: float = 1.0) -> np.n
     to the bit, without building the airship: what an environment's reset needs.
 
     The fields that change are written into the base airship's vector by the formulas of
-    :class:`~airship_gym.params.AirshipParams` and :func:`~airship_gym.dynamics.layout.pack`
+    :class:`~airship_gym.parameters.airship.AirshipParams` and :func:`~airship_gym.dynamics.layout.pack`
     (compiled, the same operations in the same order; the inverse of the mass matrix by
     ``numpy.linalg.inv`` as there). Returns None when the distribution draws a field
     outside :data:`PACKED_FIELDS`, or when the drawn airship's mass matrix is not

@@ -19,7 +19,7 @@ Domain randomisation: the vector environment holds one parameter vector per airs
 ``(N, SIZE)`` array; with ``randomize=True`` a sub-environment's row is rewritten from its
 drawn airship whenever it resets, packed directly from the draw
 (:func:`~airship_gym.dynamics.draws.parameter_vector`; the
-:class:`~airship_gym.params.AirshipParams` itself is built only when read).
+:class:`~airship_gym.parameters.airship.AirshipParams` itself is built only when read).
 
 For Stable-Baselines3, :class:`airship_gym.envs.sb3.StationKeepingSB3VecEnv` (see
 :func:`airship_gym.envs.sb3.make_sb3_vec_env`) adapts the same engine to SB3's ``VecEnv`` API;

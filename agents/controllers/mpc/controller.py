@@ -380,7 +380,7 @@ class MPCController:
     # ------------------------------------------------------------------ deployable
     def _estimate(self, o: np.ndarray):
         """State (n, 12) in each episode's own frame, mean wind and disturbance estimates."""
-        from agents.lqr import decode_observation
+        from agents.controllers.lqr.policies import decode_observation
 
         cfg = self.config
         d = decode_observation(o)

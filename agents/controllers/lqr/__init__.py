@@ -1,0 +1,1 @@
+"""Gain-scheduled LQR, LQI and trim-hold controllers (:mod:`.policies`)."""
