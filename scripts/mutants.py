@@ -27,13 +27,15 @@ AREAS = (
     "airship_gym/envs/rewards.py", "agents/evaluation/episodes.py", "airship_gym/envs/sampling.py",
     "airship_gym/simulation/wind.py", "airship_gym/envs/avionics.py",
     "airship_gym/envs/kernels.py", "airship_gym/dynamics/core.py", "agents/closed_loop/check.py",
-    "agents/controllers/lqr/policies.py", "agents/training/train.py", "airship_gym/envs/observation.py",
+    "agents/controllers/lqr/policies.py", "agents/training/train.py",
+    "airship_gym/envs/observation.py",
     "airship_gym/dynamics/draws.py", "airship_gym/parameters/uncertainty.py",
     "agents/training/warm_start.py", "airship_gym/envs/rng.py", "airship_gym/util/validation.py",
     "airship_gym/util/io.py", "airship_gym/envs/actions.py",
     "airship_gym/envs/station_keeping.py", "airship_gym/envs/vector.py",
     "airship_gym/parameters/airship.py", "airship_gym/analysis/trim.py",
-    "airship_gym/analysis/linearize.py", "agents/experiments/aggregate.py", "agents/controllers/ppo/policy.py",
+    "airship_gym/analysis/linearize.py", "agents/experiments/aggregate.py",
+    "agents/controllers/ppo/policy.py",
 )
 _CMP = {ast.Lt: ("<", "<="), ast.LtE: ("<=", "<"), ast.Gt: (">", ">="), ast.GtE: (">=", ">"),
         ast.Eq: ("==", "!="), ast.NotEq: ("!=", "==")}

@@ -3,7 +3,8 @@
 Usage::
 
     python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness
-    python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness --resume
+    python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness \\
+        --resume
     python scripts/sweep.py run SWEEP.yml --out DIR --address ray://head:10001   # a cluster
     python scripts/sweep.py report sweeps/smoothness
     python scripts/sweep.py suites docs/studies/robust

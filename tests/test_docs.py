@@ -80,7 +80,8 @@ def test_roles_become_api_links_or_code():
     assert md == ("[`airship_gym.envs.actions.action_to_physical`]"
                   "[airship_gym.envs.actions.action_to_physical] "
                   "[`ParameterDistribution`][airship_gym.parameters.uncertainty."
-                  "ParameterDistribution] `kernels` `AIRSHIP_OBS` `agents.controllers.ppo.asymmetric`")
+                  "ParameterDistribution] `kernels` `AIRSHIP_OBS` "
+                  "`agents.controllers.ppo.asymmetric`")
 
 
 def test_links_to_files_outside_docs_become_code():

@@ -59,7 +59,8 @@ def test_apply_changes_one_token_of_one_line(tmp_path):
 
 @pytest.mark.parametrize("args, match", [
     (("apply", str(ROOT), "not json"), "point must be JSON"),
-    (("apply", str(ROOT), '["agents/controllers/lqr/policies.py", 1, 0, 1, "bin"]'), "no mutation point"),
+    (("apply", str(ROOT), '["agents/controllers/lqr/policies.py", 1, 0, 1, "bin"]'),
+     "no mutation point"),
     (("list", "--seed", "1", "-n", "0"), "-n must be >= 1"),
 ])
 def test_bad_arguments_are_refused_naming_them(args, match):

@@ -2,7 +2,8 @@
 distribution against values derived by hand from their formulas (never by calling the compiled
 function under test for the expected value).
 
-The formulas (docs/environment.md, :mod:`airship_gym.envs.rewards`, :mod:`agents.evaluation.episodes`,
+The formulas (docs/environment.md, :mod:`airship_gym.envs.rewards`,
+:mod:`agents.evaluation.episodes`,
 :func:`airship_gym.envs.sampling.sample_episode`):
 
 - position ``w_p / (1 + d / R)``, attitude ``-w_a (phi^2 + theta^2)``, rates
@@ -180,8 +181,8 @@ def test_the_termination_penalty_is_paid_on_the_terminating_step_only():
 
 # ---------------------------------------------------------------------------- metrics
 class _ScriptedVectorEnv:
-    """A stand-in for the vector env in :func:`agents.evaluation.episodes.run_episodes`: the CV follows a
-    given path (positions per step), each episode ending where the script says."""
+    """A stand-in for the vector env in :func:`agents.evaluation.episodes.run_episodes`: the CV
+    follows a given path (positions per step), each episode ending where the script says."""
 
     path: np.ndarray = np.zeros((0, 0, 3))  # (N, T, 3)
     ends: dict[int, int] = {}  # episode -> step index on which it terminates

@@ -1,5 +1,5 @@
-"""One recorded episode written as data and drawn (agents/evaluation/rollouts.py): the files hold the
-record to the digit, the plot draws what the record says."""
+"""One recorded episode written as data and drawn (agents/evaluation/rollouts.py): the files hold
+the record to the digit, the plot draws what the record says."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Sweeps on Ray Tune and the report across seeds (agents/experiments/sweep.py, agents/experiments/aggregate.py).
+"""Sweeps on Ray Tune and the report across seeds (agents/experiments/sweep.py,
+agents/experiments/aggregate.py).
 
 The aggregates are checked against numbers derived by hand; the sweeps run tiny trainings
 (4 airships, 256 timesteps per rollout, a few thousand timesteps) on a local Ray, with a

@@ -1,6 +1,7 @@
 """rl-zoo3 as a client of agents/training/ppo.yml: it trains from the file as it stands, with
 the smoothness phase as its callback, replays, tunes and films the run, and the run loads in
-``agents.controllers.registry.load_policy``; train_lib reads the same configuration from the same file.
+``agents.controllers.registry.load_policy``; agents.training reads the same configuration from the
+same file.
 
 The rl-zoo3 runs are subprocesses of the real command lines, on tiny sizes given by rl-zoo3's
 ``--hyperparams`` overrides.

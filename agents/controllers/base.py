@@ -3,7 +3,8 @@ share.
 
 A controller acts on a batch of observations and keeps whatever memory it needs between steps
 of an episode. The evaluation loop (:func:`agents.evaluation.episodes.run_episodes`), the
-rollouts and the closed-loop check (:mod:`agents.closed_loop.check`) call only what is declared here.
+rollouts and the closed-loop check (:mod:`agents.closed_loop.check`) call only what is declared
+here.
 
 Every policy maps the environment's observation (21,) or a batch (N, 21) to the normalized
 action in [-1, 1] of the same leading shape. A policy may keep a memory ``m`` (the LQI's

@@ -236,8 +236,8 @@ def evaluate_policy_on_suite(policy, suite: str = "small", env_kwargs: dict | No
     The report holds ``summary`` (means over all episodes), ``by_wind_bin`` (summary per bin
     with its edges in m/s and as a fraction of the holdable envelope) and ``episodes``. With
     ``feasibility`` (default) each episode is marked with its trim feasibility
-    (:func:`agents.evaluation.suites.with_feasibility`) and the report adds ``feasibility`` (the env's
-    actuator limits and the count of each class), ``feasible`` (``summary`` and
+    (:func:`agents.evaluation.suites.with_feasibility`) and the report adds ``feasibility`` (the
+    env's actuator limits and the count of each class), ``feasible`` (``summary`` and
     ``by_wind_bin`` over the cases with a trim under the env's actuator limits),
     ``by_feasibility`` (summary per class) and ``infeasible_cases`` (index, airship, wind and
     class of every case without such a trim).

@@ -170,15 +170,16 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
 
     Every key is checked, and the hyperparameter block of every combination of the space's
     values (or, for more than 2048 combinations, of every value of each key with the others at
-    the base) with train_lib's own checks (``_validate``, ``_check_keys``) and, where the space
-    touches ``env_kwargs``, the environment's constructor.
+    the base) with the hyperparameters' own checks (``validate``, ``check_keys`` of
+    :mod:`agents.training.hyperparams`) and, where the space touches ``env_kwargs``, the
+    environment's constructor.
 
     Raises
     ------
     ValueError
         Naming the key: an unknown key, an empty or malformed space, a space key that is no
         hyperparameter, resources that are not positive, seeds that are not distinct
-        non-negative integers, a hyperparameter block train_lib refuses.
+        non-negative integers, a hyperparameter block the training refuses.
     """
     if isinstance(source, dict):
         data, where = copy.deepcopy(source), "sweep"
@@ -423,7 +424,7 @@ def trial_hyperparams(spec: SweepSpec, point: dict[str, Any]) -> dict[str, Any]:
 
 
 def _check_block(where: str, hp: dict, env_id: str, env_cache: dict | None = None) -> None:
-    """train_lib's checks of a block, and the env's of its ``env_kwargs``; errors name
+    """The hyperparameters' checks of a block, and the env's of its ``env_kwargs``; errors name
     ``where``."""
     from agents.training import hyperparams
 
@@ -444,7 +445,7 @@ def _check_block(where: str, hp: dict, env_id: str, env_cache: dict | None = Non
 
 
 def _check_points(spec: SweepSpec) -> None:
-    """Every combination of the space (uniform ranges at both ends) passes train_lib's
+    """Every combination of the space (uniform ranges at both ends) passes the hyperparameters'
     checks."""
     axes = {}
     for key, entry in spec.space.items():
@@ -463,7 +464,7 @@ def _check_points(spec: SweepSpec) -> None:
 
 
 def _with_point(base: dict[str, Any], point: dict[str, Any]) -> dict[str, Any]:
-    """``base`` with the space's ``point`` applied as train_lib applies overrides."""
+    """``base`` with the space's ``point`` applied as the training applies overrides."""
     from agents.training import hyperparams
 
     overrides: dict[str, Any] = {}

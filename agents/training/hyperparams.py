@@ -87,10 +87,11 @@ def from_zoo(hp: dict[str, Any]) -> dict[str, Any]:
       likewise ``ReLU``, ``ELU``, ``LeakyReLU``.
     * ``normalize``: ``true`` is VecNormalize's defaults (``{}``), ``false`` no normalisation,
       a Python string the mapping it spells; a ``gamma`` in it (rl-zoo3 writes the
-      algorithm's there) must be ``gamma`` and is dropped (train_lib passes ``gamma``).
+      algorithm's there) must be ``gamma`` and is dropped (the training passes ``gamma``).
     * ``callback``: the entry ``agents.training.zoo.SmoothnessCallback`` (with its keyword arguments
       ``smoothness_coef``, ``smoothness_sigma``, ``smoothness_epochs``) becomes those top-level
-      keys, which :class:`agents.controllers.ppo.smooth.SmoothPPO` takes; no other callback can be run.
+      keys, which :class:`agents.controllers.ppo.smooth.SmoothPPO` takes; no other callback can be
+      run.
 
     The packaged ``ppo.yml`` is read by rl-zoo3 as it stands and by :func:`load_hyperparams`
     through this.
@@ -116,7 +117,7 @@ def from_zoo(hp: dict[str, Any]) -> dict[str, Any]:
     if isinstance(norm, bool):
         norm = {} if norm else {"norm_obs": False, "norm_reward": False}
     if isinstance(norm, dict) and "gamma" in norm:  # rl-zoo3's config.yml holds the gamma
-        if norm["gamma"] != hp.get("gamma", 0.99):  # it gave VecNormalize: train_lib's too
+        if norm["gamma"] != hp.get("gamma", 0.99):  # it gave VecNormalize: ours too
             raise ValueError(f"normalize.gamma {norm['gamma']!r} differs from gamma "
                              f"{hp.get('gamma', 0.99)!r}")
         norm = {k: v for k, v in norm.items() if k != "gamma"}
@@ -324,9 +325,9 @@ POLICIES = ("MlpPolicy", "MirrorMlpPolicy", "AsymmetricMlpPolicy")
 def policy_class(name: str):
     """The ``policy`` hyperparameter: ``"MlpPolicy"`` (SB3's), ``"MirrorMlpPolicy"``
     (:class:`agents.controllers.ppo.symmetric.MirrorMlpPolicy`, mirror-symmetric) or
-    ``"AsymmetricMlpPolicy"`` (:class:`agents.controllers.ppo.asymmetric.AsymmetricMlpPolicy`: the critic also
-    sees the noise-free observation, which the env then appends, ``privileged=True``, and with
-    ``privileged_airship=True`` the drawn airship after it)."""
+    ``"AsymmetricMlpPolicy"`` (:class:`agents.controllers.ppo.asymmetric.AsymmetricMlpPolicy`: the
+    critic also sees the noise-free observation, which the env then appends, ``privileged=True``,
+    and with ``privileged_airship=True`` the drawn airship after it)."""
     if name == "MirrorMlpPolicy":
         from agents.controllers.ppo.symmetric import MirrorMlpPolicy
 

@@ -6,7 +6,7 @@
 #   policy_kwargs   rl-zoo3's Python string; activation_fn one of nn.Tanh, nn.ReLU, nn.ELU,
 #                   nn.LeakyReLU (rl-zoo3 needs the class; a plain YAML mapping would pass
 #                   the name as a string to SB3)
-#   normalize       VecNormalize's keyword arguments (rl-zoo3 adds gamma, as train_lib does)
+#   normalize       VecNormalize's keyword arguments (rl-zoo3 adds gamma, as agents.training does)
 #   callback        agents.training.zoo.SmoothnessCallback runs the smoothness phase of
 #                   agents/controllers/ppo/smooth.py after each PPO update under rl-zoo3; scripts/train.py
 #                   reads its arguments into SmoothPPO (the same phase, the same numbers)

@@ -89,9 +89,9 @@ log = logging.getLogger(__name__)
 
 
 def make_model(hp: dict[str, Any], venv, seed: int, **kwargs):
-    """The algorithm of the hyperparameters on ``venv``: :class:`agents.controllers.ppo.smooth.SmoothPPO`
-    (SB3's PPO when ``smoothness_coef`` is 0) with the named policy; ``kwargs`` go to it too
-    (``tensorboard_log``, ``verbose``)."""
+    """The algorithm of the hyperparameters on ``venv``:
+    :class:`agents.controllers.ppo.smooth.SmoothPPO` (SB3's PPO when ``smoothness_coef`` is 0) with
+    the named policy; ``kwargs`` go to it too (``tensorboard_log``, ``verbose``)."""
     from agents.controllers.ppo.smooth import SmoothPPO
 
     pk = policy_kwargs_of(hp)
@@ -568,8 +568,8 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
 
 def _warm_start(model, hp: dict[str, Any]) -> None:
     """The weights and normaliser statistics of ``hp["init_from"]``, if given, in ``model``
-    (:func:`agents.training.warm_start.warm_start`); with ``freeze_normalization`` the statistics stay
-    the source's for the whole run (``VecNormalize.training`` off: the network keeps seeing a
+    (:func:`agents.training.warm_start.warm_start`); with ``freeze_normalization`` the statistics
+    stay the source's for the whole run (``VecNormalize.training`` off: the network keeps seeing a
     raw observation as the source saw it, instead of through statistics that drift with the
     new task's wider states)."""
     if hp.get("init_from"):

@@ -18,8 +18,8 @@ model:
   shared entries; a new entry starts at mean 0 and variance 1 (the env already scales it to
   order one) with the source's count, so the statistics of the first rollouts do not blow a
   rarely non-zero entry up to the clip bound. The privileged block of an asymmetric critic
-  (:mod:`agents.controllers.ppo.asymmetric`: the noise-free ``v0`` observation) starts at the statistics of
-  the source's ``v0`` entries, the same quantities.
+  (:mod:`agents.controllers.ppo.asymmetric`: the noise-free ``v0`` observation) starts at the
+  statistics of the source's ``v0`` entries, the same quantities.
 
 The optimizer starts afresh (Adam's moments of another task would mislead it), as do the
 learning-rate schedule and the timestep count: it is a new run, whose ``config.yml`` names its
@@ -39,8 +39,8 @@ __all__ = ["resolve_source", "warm_start"]
 
 
 def resolve_source(source: str | Path) -> Path:
-    """The policy folder of ``source``: a name of :data:`agents.controllers.registry.PRETRAINED` or a run
-    folder holding ``model.zip`` and ``vecnormalize.pkl``.
+    """The policy folder of ``source``: a name of :data:`agents.controllers.registry.PRETRAINED` or
+    a run folder holding ``model.zip`` and ``vecnormalize.pkl``.
 
     Raises
     ------

@@ -13,11 +13,12 @@ hyperparameters; ``agents/training/ppo.yml`` is one, read by rl-zoo3 as it stand
         -f logs -n 300 --deterministic
 
 ``ppo.yml``'s ``callback`` names :class:`SmoothnessCallback`, which runs the smoothness phase
-of :class:`agents.controllers.ppo.smooth.SmoothPPO` (the same code, :func:`agents.controllers.ppo.smooth.
-smoothness_phase`) after each update of rl-zoo3's plain PPO. :func:`zoo_run` finds the files
-of an rl-zoo3 run folder, so ``agents.controllers.registry.load_policy`` loads its policy. ``rl_zoo3.
-record_video`` has no ``--gym-packages`` (rl-baselines3-zoo issue 396): ``python -m
-agents.training.zoo SCRIPT ...`` runs ``rl_zoo3.SCRIPT`` with the environments registered.
+of :class:`agents.controllers.ppo.smooth.SmoothPPO` (the same code,
+:func:`agents.controllers.ppo.smooth.smoothness_phase`) after each update of rl-zoo3's plain PPO.
+:func:`zoo_run` finds the files of an rl-zoo3 run folder, so
+``agents.controllers.registry.load_policy`` loads its policy. ``rl_zoo3.record_video`` has no
+``--gym-packages`` (rl-baselines3-zoo issue 396): ``python -m agents.training.zoo SCRIPT ...`` runs
+``rl_zoo3.SCRIPT`` with the environments registered.
 """
 
 from __future__ import annotations
@@ -32,8 +33,8 @@ from agents.controllers.ppo.smooth import check_smoothness, smoothness_phase
 
 
 class SmoothnessCallback(BaseCallback):
-    """The smoothness phase of :class:`agents.controllers.ppo.smooth.SmoothPPO` for an SB3 PPO model,
-    as a callback (rl-zoo3's ``callback`` hyperparameter).
+    """The smoothness phase of :class:`agents.controllers.ppo.smooth.SmoothPPO` for an SB3 PPO
+    model, as a callback (rl-zoo3's ``callback`` hyperparameter).
 
     The phase has to follow each PPO update, and no callback hook sits between ``train()``
     and the next rollout's ``on_rollout_start``; so the rollout buffer is kept at
@@ -104,11 +105,13 @@ SCRIPTS = ("train", "enjoy", "record_video")
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m agents.training.zoo SCRIPT [ARGS]``: rl-zoo3's ``SCRIPT`` (one of :data:`SCRIPTS`)
-    with airship_gym's environments registered, as ``python -m rl_zoo3.SCRIPT ARGS``."""
+    """``python -m agents.training.zoo SCRIPT [ARGS]``: rl-zoo3's ``SCRIPT`` (one of
+    :data:`SCRIPTS`) with airship_gym's environments registered, as ``python -m rl_zoo3.SCRIPT
+    ARGS``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in SCRIPTS:
-        raise SystemExit(f"usage: python -m agents.training.zoo {{{','.join(SCRIPTS)}}} [ARGS]; got "
+        raise SystemExit("usage: python -m agents.training.zoo "
+                         f"{{{','.join(SCRIPTS)}}} [ARGS]; got "
                          f"{argv[:1] or 'nothing'}")
     import airship_gym  # noqa: F401 (registers the ids)
 

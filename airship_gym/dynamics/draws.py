@@ -153,10 +153,10 @@ def parameter_vector(dist: ParameterDistribution, z, scale: float = 1.0) -> np.n
     to the bit, without building the airship: what an environment's reset needs.
 
     The fields that change are written into the base airship's vector by the formulas of
-    :class:`~airship_gym.parameters.airship.AirshipParams` and :func:`~airship_gym.dynamics.layout.pack`
-    (compiled, the same operations in the same order; the inverse of the mass matrix by
-    ``numpy.linalg.inv`` as there). Returns None when the distribution draws a field
-    outside :data:`PACKED_FIELDS`, or when the drawn airship's mass matrix is not
+    :class:`~airship_gym.parameters.airship.AirshipParams` and
+    :func:`~airship_gym.dynamics.layout.pack` (compiled, the same operations in the same order; the
+    inverse of the mass matrix by ``numpy.linalg.inv`` as there). Returns None when the distribution
+    draws a field outside :data:`PACKED_FIELDS`, or when the drawn airship's mass matrix is not
     positive definite (``draw`` then raises the airship's own error). The vector is
     read-only, like the model's. With ``dist.calm_trim_only`` the uniforms are
     :meth:`~airship_gym.parameters.ParameterDistribution.uniforms` ``z``, as in ``draw``.

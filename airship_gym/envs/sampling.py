@@ -391,9 +391,9 @@ class Episode:
     -----
     A reset needs only the packed forms (the parameter vector, the turbulence coefficients,
     the packed gust); the drawn :class:`~airship_gym.parameters.airship.AirshipParams`,
-    :class:`~airship_gym.simulation.wind.DrydenTurbulence` and :class:`~airship_gym.simulation.wind.Gust` are built
-    from the same draws when first read (the same objects an eager build gives), which saves
-    most of a randomized reset's time.
+    :class:`~airship_gym.simulation.wind.DrydenTurbulence` and
+    :class:`~airship_gym.simulation.wind.Gust` are built from the same draws when first read (the
+    same objects an eager build gives), which saves most of a randomized reset's time.
     """
 
     __slots__ = ("wind_ned", "initial_state", "turbulence_coefficients", "gains", "noise_seed",

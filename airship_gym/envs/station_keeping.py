@@ -307,8 +307,8 @@ class StationKeepingEnv(gym.Env):
     (``n`` = 21, plus 3 with the integrator and 7 with the actuator positions; names
     ``true_<name>``) are entries 0-20 as they
     would be without sensor noise. They are for a critic in training (an asymmetric
-    actor-critic, :mod:`agents.controllers.ppo.asymmetric`), not for a policy: a policy acts on the first
-    ``actor_obs_dim`` entries alone. With ``privileged_airship=True`` as well, the drawn
+    actor-critic, :mod:`agents.controllers.ppo.asymmetric`), not for a policy: a policy acts on the
+    first ``actor_obs_dim`` entries alone. With ``privileged_airship=True`` as well, the drawn
     airship follows that block (15 entries, ``true_mass`` .. ``true_cross_flow``,
     :data:`AIRSHIP_OBS`): each parameter's deviation from the env's ``params``, divided by
     about the half-width of its range (zero on the nominal airship, constant over an

@@ -223,10 +223,11 @@ class PPOPolicy(Memoryless):
         ``vecnormalize.pkl``; :attr:`env_kwargs` holds the ``env_kwargs`` of its
         ``config.yml`` (what it trained on; empty without one).
 
-        An rl-zoo3 run folder (``<log>/ppo/<env name>_<id>``, :func:`agents.controllers.ppo.run.zoo_run`)
-        loads too: its ``<env name>.zip`` (or ``model_file`` if that is in the folder, e.g.
-        ``best_model.zip``) and ``<env name>/vecnormalize.pkl``, and :attr:`env_kwargs` the
-        registered keyword arguments of its env id under the run's ``env_kwargs``.
+        An rl-zoo3 run folder (``<log>/ppo/<env name>_<id>``,
+        :func:`agents.controllers.ppo.run.zoo_run`) loads too: its ``<env name>.zip`` (or
+        ``model_file`` if that is in the folder, e.g. ``best_model.zip``) and ``<env
+        name>/vecnormalize.pkl``, and :attr:`env_kwargs` the registered keyword arguments of its env
+        id under the run's ``env_kwargs``.
 
         A policy loads whole or not at all: the model must be a complete SB3 PPO file whose
         observation space is the station-keeping env's (21 entries for ``v0``, 24 for ``v1``)

@@ -37,8 +37,8 @@ from typing import Any
 
 __all__ = ["CHECKPOINT_FORMAT", "CONFIG_FILE", "METRICS_FILE", "MODEL_FILE", "MOVED_CLASSES",
            "STATS_FILE", "ZooRun", "check_manifest", "file_entry", "find_checkpoint",
-           "load_model", "load_normalizer", "load_pickle", "manifest_name", "set_files", "training_env_kwargs",
-           "zoo_run"]
+           "load_model", "load_normalizer", "load_pickle", "manifest_name", "set_files",
+           "training_env_kwargs", "zoo_run"]
 
 #: The files of a run folder.
 MODEL_FILE, STATS_FILE, CONFIG_FILE, METRICS_FILE = ("model.zip", "vecnormalize.pkl",

@@ -17,8 +17,8 @@ phase after each PPO update (``smoothness_epochs`` passes over the rollout in PP
 minibatches, same optimizer and gradient clipping), the way phasic policy gradient runs its
 auxiliary phase, so the PPO update itself is SB3's unchanged. With ``smoothness_coef = 0`` the
 class is SB3's PPO exactly (nothing extra is drawn from any random generator). The phase is
-:func:`smoothness_phase`; :class:`agents.training.zoo.SmoothnessCallback` runs it on SB3's PPO (under
-rl-zoo3) with the same result.
+:func:`smoothness_phase`; :class:`agents.training.zoo.SmoothnessCallback` runs it on SB3's PPO
+(under rl-zoo3) with the same result.
 """
 
 from __future__ import annotations
