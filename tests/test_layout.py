@@ -198,6 +198,9 @@ def test_no_module_at_an_old_path():
     for m, p in MODULES.items():
         doc = ast.get_docstring(ast.parse(p.read_text())) or ""
         assert not doc.startswith("Moved to"), m
+    for pkg in PACKAGES:  # every folder of modules is a package (no namespace package)
+        for d in {p.parent for p in (ROOT / pkg).rglob("*.py")}:
+            assert (d / "__init__.py").is_file(), d
 
 
 def _run_fresh(code: str) -> tuple[str, int, str]:
