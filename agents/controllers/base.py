@@ -23,8 +23,13 @@ third-party policies with ``act`` alone keep working.
 that can tell the derivatives of its law offers ``jacobians(obs, memory)``; one that can tell
 its command before the clip to [-1, 1] offers ``act_unclipped(obs)``. The check uses the first
 if there is one, else central differences (of ``act_unclipped`` when there is one).
-"""
 
+**Saving and loading**: a controller is made by name or from a folder
+(:func:`agents.controllers.registry.load_policy`); a PPO policy loads from its run folder
+(:meth:`agents.controllers.ppo.policy.PPOPolicy.load`, the format read in one place,
+:mod:`agents.controllers.ppo.run`), which training writes; the LQR family and the MPC are
+designed from the model when made, with nothing to save.
+"""
 
 from __future__ import annotations
 
