@@ -207,7 +207,10 @@ def load_sweep(source: str | Path | dict) -> SweepSpec:
     env_id = data.get("env_id", ENV_ID)
     if not isinstance(env_id, str):
         raise _bad("env_id", env_id, "allowed: a registered env id")
-    hyperparams.with_registered_env_kwargs({}, env_id)  # a registered station-keeping id
+    try:  # a registered station-keeping id
+        hyperparams.with_registered_env_kwargs({}, env_id)
+    except ValueError as exc:
+        raise _bad("env_id", env_id, f"allowed: a registered env id ({exc})") from None
     base = data.get("base")
     if base is None:
         base = hyperparams.load_hyperparams(env_id=env_id)
