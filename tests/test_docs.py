@@ -86,8 +86,8 @@ def test_roles_become_api_links_or_code():
 
 def test_links_to_files_outside_docs_become_code():
     f = env_pages.outside_links_to_code
-    assert f("[`agents/controllers/ppo/asymmetric.py`](../agents/controllers/ppo/asymmetric.py)", "agents.md") == \
-        "`agents/controllers/ppo/asymmetric.py`"
+    link = "[`agents/controllers/ppo/asymmetric.py`](../agents/controllers/ppo/asymmetric.py)"
+    assert f(link, "agents.md") == "`agents/controllers/ppo/asymmetric.py`"
     assert f("[the config](../../agents/a.yml#L3)", "studies/x.md") == \
         "the config (`agents/a.yml`)"
     assert f("[model](../model.md#a)", "studies/x.md") == "[model](../model.md#a)"

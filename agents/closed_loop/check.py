@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import scipy.linalg
 
-from agents.controllers.base import observation_kwargs
+from agents.controllers.base import Linearizable, observation_kwargs
 from airship_gym import AirshipModel
 from airship_gym.analysis.linearize import controllable_rank, linearize
 from airship_gym.analysis.trim import trim_station_keeping
@@ -247,10 +247,9 @@ def analyse_loop(loop: ClosedLoop, z0, settle_seconds: float = SETTLE_SECONDS,
         mem_sat = mem_sat + list(plant_saturated(x))
     clipped_obs = []
     p = loop.policy
-    if getattr(p, "obs_mean", None) is not None:
+    if isinstance(p, Linearizable):  # the entries the controller sees clipped
         names = getattr(loop, "obs_names", OBS_NAMES)
-        zn = p.normalize_unclipped(o)
-        clipped_obs = [names[i] for i in np.flatnonzero(np.abs(zn) >= p.clip_obs)]
+        clipped_obs = [names[i] for i in p.clipped_inputs(o)]
     # linear prediction against the nonlinear loop: 1 deg pitch, 0.1 m/s sway, and a tenth of
     # that (where the Jacobian is right, the error of the linear prediction shrinks with it)
     n = int(round(verify_seconds / loop.dt))

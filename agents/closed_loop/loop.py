@@ -27,8 +27,9 @@ gives ``a = pi(o, m)`` and ``m' = g(m, o)``. (For PPO: the Gaussian mean of the
 
 with ``Phi_x, Phi_a`` (n_x x n_x, n_x x 7) of the plant step, ``O_x, O_a`` (21 x n_x, 21 x 7)
 of the observation (central differences of the compiled functions), ``Pi_o, Pi_m``
-(7 x 21, 7 x n_m) and ``G_o, G_m`` (n_m x 21, n_m x n_m) of the policy: for a memoryless PPO
-policy ``Pi_o`` by torch autograd through the network and its ``VecNormalize`` scaling, for
+(7 x 21, 7 x n_m) and ``G_o, G_m`` (n_m x 21, n_m x n_m) of the policy: from the controller's
+linearization interface where it has one (:class:`agents.controllers.base.Linearizable`; the
+PPO policy's by torch autograd through the network and its ``VecNormalize`` scaling), for
 every other policy all four by central differences of the memory interface. The poles are
 ``s = log(mu) / dt`` for the eigenvalues ``mu`` of ``M`` (``12 + 7 + n_m`` of them).
 
@@ -178,10 +179,11 @@ class ClosedLoop:
     Parameters
     ----------
     policy
-        Has ``act(obs)``; memoryless PPO policies also ``normalize``, ``normalize_unclipped``,
-        ``normalizer_scale`` and ``torch_mean``
-        (autograd). Policies with memory have ``memory_size``, ``get_memory``, ``set_memory``
-        (see the module notes) and optionally ``memory_bounds`` and ``memory_names``.
+        Has ``act(obs)``; a controller with the linearization interface
+        (:class:`agents.controllers.base.Linearizable`: ``jacobians`` and ``clipped_inputs``,
+        the PPO policy's by autograd) gives its own derivatives. Policies with memory have
+        ``memory_size``, ``get_memory``, ``set_memory`` (see the module notes) and optionally
+        ``memory_bounds`` and ``memory_names``.
     model : AirshipModel
         The plant (formulation, parameters, actuator bounds).
     wind_ned : array_like (3,)

@@ -1,5 +1,7 @@
-"""Station-keeping controllers behind one interface (:class:`~.base.Controller`) and a
-registry by name (:func:`~.registry.make_controller`)."""
+"""Station-keeping controllers behind one interface (:mod:`.base`: :class:`~.base.Controller`,
+the memory, the optional linearization of the closed-loop check) and a registry by name
+(:mod:`.registry`: :func:`~.registry.make_controller`, :func:`~.registry.load_policy`); the
+controllers: PPO (:mod:`.ppo`), LQR, LQI and trim-hold (:mod:`.lqr`), MPC (:mod:`.mpc`)."""
 
 from .base import Controller
 from .registry import REGISTRY, make_controller, register

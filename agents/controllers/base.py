@@ -84,6 +84,10 @@ class Linearizable(Protocol):
         ``memory``: the derivatives of the action (7 x obs, 7 x n_m) and of the next memory
         (n_m x obs, n_m x n_m), the rows of clipped actions zero."""
 
+    def clipped_inputs(self, obs: np.ndarray) -> np.ndarray:
+        """The indices of the entries of ``obs`` the controller sees clipped (their columns of
+        ``Pi_o`` are zero: the closed-loop check reports them)."""
+
 
 @runtime_checkable
 class Policy(Protocol):

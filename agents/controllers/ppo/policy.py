@@ -417,6 +417,13 @@ class PPOPolicy(Memoryless):
         """Differentiable Gaussian mean for a normalized observation tensor (N, 21)."""
         return self.model.policy.get_distribution(obs_norm).distribution.mean
 
+    def clipped_inputs(self, obs: np.ndarray) -> np.ndarray:
+        """The indices of the observation entries the normaliser clips (at or beyond
+        ``clip_obs`` once normalized; none without a normaliser)."""
+        if self.obs_mean is None:
+            return np.zeros(0, dtype=np.int64)
+        return np.flatnonzero(np.abs(self.normalize_unclipped(obs)) >= self.clip_obs)
+
     def jacobians(self, obs: np.ndarray, memory=None):
         """``(Pi_o, Pi_m, G_o, G_m)`` at one observation and memory, by autograd (the network
         is float32, where central differences of 1e-6 are below its resolution): the
