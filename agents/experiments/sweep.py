@@ -55,6 +55,15 @@ from typing import Any
 
 import yaml
 
+from agents.controllers.ppo.run import (
+    CHECKPOINTS_DIR,
+    CONFIG_FILE,
+    EVALUATIONS_FILE,
+    LATEST_FILE,
+    METRICS_FILE,
+    MODEL_FILE,
+    STATS_FILE,
+)
 from agents.io import append_jsonl, atomic_write_json, atomic_write_text, atomic_write_yaml
 from airship_gym.envs import ENV_ID
 
@@ -517,7 +526,7 @@ def _set_paths(run_dir: Path, manifest: dict) -> list[Path]:
     from agents.controllers.ppo.run import manifest_name, set_files
 
     steps = int(manifest["timesteps"])
-    ck = run_dir / "checkpoints"
+    ck = run_dir / CHECKPOINTS_DIR
     return [ck / n for n in set_files(steps).values()] + [ck / manifest_name(steps)]
 
 
@@ -532,17 +541,17 @@ def _restore_from_tune(run_dir: Path, checkpoint) -> int | None:
     with checkpoint.as_directory() as d:
         d = Path(d)
         manifests = sorted(d.glob("manifest_*.json"))
-        if not manifests or not (d / "config.yml").is_file():
+        if not manifests or not (d / CONFIG_FILE).is_file():
             return None
         steps = json.loads(manifests[-1].read_text())["timesteps"]
         if local is not None and int(local["timesteps"]) >= int(steps):
             return None
-        ck = run_dir / "checkpoints"
+        ck = run_dir / CHECKPOINTS_DIR
         ck.mkdir(parents=True, exist_ok=True)
         for f in d.iterdir():
-            if f.name == "config.yml":
-                if not (run_dir / "config.yml").exists():
-                    shutil.copy2(f, run_dir / "config.yml")
+            if f.name == CONFIG_FILE:
+                if not (run_dir / CONFIG_FILE).exists():
+                    shutil.copy2(f, run_dir / CONFIG_FILE)
             elif f.name.startswith(("ckpt_", "vecnormalize_", "state_")):
                 shutil.copy2(f, ck / f.name)
         for f in manifests:  # manifests last: a set counts once its files are there
@@ -576,7 +585,7 @@ class _Reporter:
         self.last_eval: dict[str, Any] = {}
 
     def _evaluations(self) -> list[dict]:
-        path = self.run_dir / "evaluations.jsonl"
+        path = self.run_dir / EVALUATIONS_FILE
         try:
             lines = path.read_text().splitlines()
         except OSError:
@@ -609,7 +618,7 @@ class _Reporter:
         new_eval = len(evals) > self.n_evals
         if new_eval:
             self.n_evals, self.last_eval = len(evals), evals[-1]
-        latest = self.run_dir / "checkpoints" / "latest.json"
+        latest = self.run_dir / CHECKPOINTS_DIR / LATEST_FILE
         steps = -1
         try:
             steps = int(json.loads(latest.read_text())["timesteps"])
@@ -632,7 +641,7 @@ class _Reporter:
         t = int(manifest["timesteps"])
         # staged outside the trial dir, which Tune syncs to the storage in the background
         stage = Path(tempfile.mkdtemp(prefix=f"sweep_ckpt_{t:010d}_"))
-        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / "config.yml",
+        _staging_copy(_set_paths(self.run_dir, manifest) + [self.run_dir / CONFIG_FILE,
                                                              self.trial_dir / "attempts.jsonl"]
                       + list(files or []), stage)
         try:
@@ -778,7 +787,7 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
     if "error" in done:
         raise done["error"]
     result: TrainResult = done["result"]
-    metrics_file = json.loads((run_dir / "metrics.json").read_text())
+    metrics_file = json.loads((run_dir / METRICS_FILE).read_text())
     final = _final_evaluation(run_dir, spec)
     out: dict[str, Any] = {
         "format": RESULTS_FORMAT, "sweep": spec.name, "env_id": spec.env_id,
@@ -804,7 +813,7 @@ def run_trial(config: dict[str, Any], spec: SweepSpec | dict) -> None:
         extra["closed_loop_windy_passed"] = out["closed_loop"]["windy_passed"]
         extra["closed_loop_windy_all_pass"] = float(out["closed_loop"]["windy_all_pass"])
     reporter.poll(extra=extra, force=True, files=[
-        run_dir / n for n in ("results.json", "metrics.json", "model.zip", "vecnormalize.pkl",
+        run_dir / n for n in ("results.json", METRICS_FILE, MODEL_FILE, STATS_FILE,
                               f"eval_{spec.evaluation['suite']}.json", "closed_loop.json")
         if (run_dir / n).is_file()])
 

@@ -53,7 +53,14 @@ import yaml
 
 from agents.controllers.ppo.run import (
     CHECKPOINT_FORMAT,
+    CHECKPOINTS_DIR,
+    CONFIG_FILE,
+    EVALUATIONS_FILE,
+    LATEST_FILE,
+    METRICS_FILE,
+    MODEL_FILE,
     SET_RE,
+    STATS_FILE,
     TEMP_RE,
     check_manifest,
     file_entry,
@@ -214,7 +221,7 @@ def save_checkpoint(model, run_dir: str | Path, progress: dict[str, Any] | None 
     vecnorm = model.get_vec_normalize_env()
     if vecnorm is None:
         raise ValueError("save_checkpoint needs a model whose env is under VecNormalize")
-    ck = Path(run_dir) / "checkpoints"
+    ck = Path(run_dir) / CHECKPOINTS_DIR
     steps = int(model.num_timesteps)
     names = set_files(steps)
     base, monitor = _unwrap(model.get_env())
@@ -238,7 +245,7 @@ def save_checkpoint(model, run_dir: str | Path, progress: dict[str, Any] | None 
                 "files": {name: file_entry(ck / name) for name in names.values()},
                 **(progress or {})}
     atomic_write_json(ck / manifest_name(steps), manifest)
-    atomic_write_json(ck / "latest.json", {"manifest": manifest_name(steps), "timesteps": steps,
+    atomic_write_json(ck / LATEST_FILE, {"manifest": manifest_name(steps), "timesteps": steps,
                                            "n_updates": manifest["n_updates"]})
     for old in sorted(ck.glob("manifest_*.json"))[:-keep]:
         _remove_set(ck, int(old.name[9:19]))
@@ -260,7 +267,7 @@ def _clean_run_dir(run_dir: Path, keep_steps: int | None) -> list[str]:
         if p.is_file() and TEMP_RE.match(p.name):
             p.unlink()
             removed.append(p.name)
-    ck = run_dir / "checkpoints"
+    ck = run_dir / CHECKPOINTS_DIR
     if not ck.is_dir():
         return removed
     complete = set()
@@ -283,7 +290,7 @@ def _load_checkpoint(run_dir: Path, manifest: dict, verbose: int):
 
     from agents.controllers.ppo.smooth import SmoothPPO
 
-    ck = run_dir / "checkpoints"
+    ck = run_dir / CHECKPOINTS_DIR
     names = set_files(int(manifest["timesteps"]))
     try:
         state = load_pickle(ck / names["state"])
@@ -369,9 +376,9 @@ class _RunLock:
 
 
 def _holds_run(run_dir: Path) -> bool:
-    ck = run_dir / "checkpoints"
-    return ((run_dir / "config.yml").exists() or (run_dir / "model.zip").exists()
-            or (ck / "latest.json").exists() or any(ck.glob("manifest_*.json")))
+    ck = run_dir / CHECKPOINTS_DIR
+    return ((run_dir / CONFIG_FILE).exists() or (run_dir / MODEL_FILE).exists()
+            or (ck / LATEST_FILE).exists() or any(ck.glob("manifest_*.json")))
 
 
 def _int_arg(name: str, value, allow_none: bool = False) -> int | None:
@@ -498,7 +505,7 @@ def train(run_dir: str | Path, hyperparams: dict[str, Any] | None = None,
     torch_threads = _int_arg("torch_threads", torch_threads)
     if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer))):
         raise ValueError(f"seed must be an integer, got {seed!r}")
-    cfg_path = run_dir / "config.yml"
+    cfg_path = run_dir / CONFIG_FILE
     lock = _RunLock(run_dir)
     if run_dir.is_dir():
         lock.acquire()
@@ -605,9 +612,9 @@ def _resume(run_dir, cfg, hp, seed, total, new_total, checkpoint_every, eval_eve
     """Continue the run of ``run_dir`` (its ``config.yml`` read and checked) to ``new_total``."""
     import torch
 
-    ck = run_dir / "checkpoints"
+    ck = run_dir / CHECKPOINTS_DIR
     try:
-        legacy = json.loads((ck / "latest.json").read_text())
+        legacy = json.loads((ck / LATEST_FILE).read_text())
     except (OSError, ValueError):
         legacy = {}
     if isinstance(legacy, dict) and "model" in legacy and "manifest" not in legacy:
@@ -641,8 +648,8 @@ def _resume(run_dir, cfg, hp, seed, total, new_total, checkpoint_every, eval_eve
     if new_total != total:
         log.info("total timesteps extended from %s to %s (the linear schedules now run to %s)",
                  f"{total:,}", f"{new_total:,}", f"{new_total:,}")
-        atomic_write_yaml(run_dir / "config.yml", {**cfg, "total_timesteps": new_total})
-    evals = run_dir / "evaluations.jsonl"
+        atomic_write_yaml(run_dir / CONFIG_FILE, {**cfg, "total_timesteps": new_total})
+    evals = run_dir / EVALUATIONS_FILE
     if progress.evaluations:
         atomic_write_text(evals, "".join(json.dumps(r) + "\n" for r in progress.evaluations))
     else:
@@ -686,8 +693,8 @@ def _run(run_dir, model, venv, progress, resumed_from, rng, seed, checkpoint_eve
     else:
         log.info("%s is complete at %s timesteps: nothing to train", run_dir, f"{start:,}")
     done = int(model.num_timesteps)
-    atomic_write(run_dir / "model.zip", model.save)
-    atomic_write(run_dir / "vecnormalize.pkl", model.get_vec_normalize_env().save)
+    atomic_write(run_dir / MODEL_FILE, model.save)
+    atomic_write(run_dir / STATS_FILE, model.get_vec_normalize_env().save)
     segments = progress.all_segments(done)
     wall = sum(s["wall_seconds"] for s in segments)
     trained = sum(s["to"] - s["from"] for s in segments)
@@ -698,7 +705,7 @@ def _run(run_dir, model, venv, progress, resumed_from, rng, seed, checkpoint_eve
                "evaluations": progress.evaluations,
                "final_ep_reward_mean": (float(np.mean([e["r"] for e in model.ep_info_buffer]))
                                         if model.ep_info_buffer else None)}
-    atomic_write_json(run_dir / "metrics.json", metrics)
+    atomic_write_json(run_dir / METRICS_FILE, metrics)
     venv.close()
     return TrainResult(run_dir=run_dir, timesteps=done, wall_seconds=wall,
                        timesteps_per_second=fps, resumed_from=resumed_from,

@@ -35,14 +35,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["CHECKPOINT_FORMAT", "CONFIG_FILE", "METRICS_FILE", "MODEL_FILE", "MOVED_CLASSES",
-           "STATS_FILE", "ZooRun", "check_manifest", "file_entry", "find_checkpoint",
-           "load_model", "load_normalizer", "load_pickle", "manifest_name", "set_files",
-           "training_env_kwargs", "zoo_run"]
+__all__ = ["CHECKPOINTS_DIR", "CHECKPOINT_FORMAT", "CONFIG_FILE", "EVALUATIONS_FILE",
+           "LATEST_FILE", "METRICS_FILE", "MODEL_FILE", "MOVED_CLASSES", "STATS_FILE", "ZooRun",
+           "check_manifest", "file_entry", "find_checkpoint", "load_model", "load_normalizer",
+           "load_pickle", "manifest_name", "set_files", "training_env_kwargs", "zoo_run"]
 
 #: The files of a run folder.
 MODEL_FILE, STATS_FILE, CONFIG_FILE, METRICS_FILE = ("model.zip", "vecnormalize.pkl",
                                                       "config.yml", "metrics.json")
+EVALUATIONS_FILE, CHECKPOINTS_DIR, LATEST_FILE = ("evaluations.jsonl", "checkpoints",
+                                                  "latest.json")
 #: Modules whose classes moved: the old module -> the new one. Pickles of a saved run (SB3's
 #: ``policy_class``, ``policy_kwargs``, schedules) that name an old module load from the new.
 MOVED_CLASSES = {
@@ -120,7 +122,7 @@ def load_pickle(path: str | Path):
 load_normalizer = load_pickle
 
 
-def training_env_kwargs(folder: Path, cfg_file: str = "config.yml") -> dict:
+def training_env_kwargs(folder: Path, cfg_file: str = CONFIG_FILE) -> dict:
     """The ``env_kwargs`` the run in ``folder`` trained with (its ``config.yml``; empty if
     there is none). A file that is not valid YAML, or whose ``env_kwargs`` is not a mapping,
     raises ``ValueError`` naming it."""
@@ -281,7 +283,7 @@ def find_checkpoint(run_dir: str | Path) -> tuple[dict | None, list[str]]:
     skipped : list of str
         The newer sets that were not complete, each with the reason.
     """
-    ck = Path(run_dir) / "checkpoints"
+    ck = Path(run_dir) / CHECKPOINTS_DIR
     steps = sorted((int(p.name[9:19]) for p in ck.glob("manifest_*.json")
                     if SET_RE.match(p.name)), reverse=True)
     skipped = []
