@@ -8,8 +8,9 @@
 #                   the name as a string to SB3)
 #   normalize       VecNormalize's keyword arguments (rl-zoo3 adds gamma, as agents.training does)
 #   callback        agents.training.zoo.SmoothnessCallback runs the smoothness phase of
-#                   agents/controllers/ppo/smooth.py after each PPO update under rl-zoo3; scripts/train.py
-#                   reads its arguments into SmoothPPO (the same phase, the same numbers)
+#                   agents/controllers/ppo/smooth.py after each PPO update under rl-zoo3;
+#                   scripts/train.py reads its arguments into SmoothPPO (the same phase, the
+#                   same numbers)
 #   learning_rate   lin_<x>: rl-zoo3's linear schedule from x to 0
 #   env_kwargs      keyword arguments of the environment (on top of the registered ones)
 #   frame_stack     rl-zoo3's key: the policy sees its last k observations (SB3's
@@ -22,8 +23,8 @@
 # log_std_init -1.5 (initial action noise 0.22 of the half-range, not 0.37): holding station in
 # 1-2 m/s of wind takes 0.2-0.9 N of the engines' 50 N; three runs with -1.0 ended in small limit
 # cycles at 1 m/s instead of an equilibrium.
-# learning_rate lin_3e-4 (decays to 0) and smoothness_coef 1.0 (agents/controllers/ppo/smooth.py: a penalty
-# on the steepness of the mean action, run after each update): without the penalty, policies
+# learning_rate lin_3e-4 (decays to 0) and smoothness_coef 1.0
+# (agents/controllers/ppo/smooth.py: a penalty on the steepness of the mean action, run after each update): without the penalty, policies
 # that keep station well can oscillate their commands at 1-3 m/s (vectoring +/-78 deg, period
 # 1 s, while the airship moves by millimetres), which fails the closed-loop check.
 # docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1

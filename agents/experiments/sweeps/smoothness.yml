@@ -1,6 +1,6 @@
 # The committed configuration (the env id's block of agents/training/ppo.yml) with and
-# without its smoothness phase (agents/controllers/ppo/smooth.py; smoothness_coef 0 is plain PPO), on 5
-# seeds each: 10 trainings of 20M timesteps, each evaluated on `small` and checked in closed
+# without its smoothness phase (agents/controllers/ppo/smooth.py; smoothness_coef 0 is plain
+# PPO), on 5 seeds each: 10 trainings of 20M timesteps, each evaluated on `small` and checked in closed
 # loop at the 16 winds of scripts/closed_loop.py.
 #
 #   python scripts/sweep.py run agents/experiments/sweeps/smoothness.yml --out sweeps/smoothness
