@@ -25,8 +25,9 @@
 # cycles at 1 m/s instead of an equilibrium.
 # learning_rate lin_3e-4 (decays to 0) and smoothness_coef 1.0
 # (agents/controllers/ppo/smooth.py: a penalty on the steepness of the mean action, run after
-# each update): without the penalty, policies that keep station well can oscillate their commands at 1-3 m/s (vectoring +/-78 deg, period
-# 1 s, while the airship moves by millimetres), which fails the closed-loop check.
+# each update): without the penalty, policies that keep station well can oscillate their
+# commands at 1-3 m/s (vectoring +/-78 deg, period 1 s, while the airship moves by
+# millimetres), which fails the closed-loop check.
 # docs/agents.md, "How the configuration was chosen", has every run. The shipped policy is seed 1
 # (since the engines are commanded by propeller speed, it passes the check at every windy point).
 airship_gym/StationKeeping-v0: &station_keeping
