@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.closed_loop import check_policy, default_sweep
-from agents.eval_lib import evaluate_policy_on_suite
-from agents.policies import load_policy
+from agents.closed_loop.check import check_policy, default_sweep
+from agents.controllers.registry import load_policy
+from agents.evaluation.episodes import evaluate_policy_on_suite
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The files a shipped policy folder holds: what :func:`load_policy` reads, nothing else.
@@ -128,7 +128,7 @@ def robust():
 
 
 def test_the_default_policy_is_the_robust_one_and_the_nominal_keeps_a_name(robust, policy):
-    from agents.policies import PRETRAINED
+    from agents.controllers.registry import PRETRAINED
 
     assert PRETRAINED["pretrained"] == PRETRAINED["robust"] == ("ppo_robust", "ppo-robust")
     default = load_policy("pretrained")
@@ -141,7 +141,7 @@ def test_the_default_policy_is_the_robust_one_and_the_nominal_keeps_a_name(robus
 def test_the_default_policy_evaluates_and_rolls_out_as_the_quick_tour_calls_it(robust):
     """No env keywords: the evaluation and the rollout give a v1 policy the integrator it
     observes (a 21-entry observation would be refused), and it holds the station."""
-    from agents.rollout_lib import rollout
+    from agents.evaluation.rollouts import rollout
 
     r = evaluate_policy_on_suite(robust, "smoke", progress=False)
     assert r["env_kwargs"]["integrator"] is True
@@ -174,7 +174,7 @@ def test_the_default_policy_s_check_flies_its_training_loop_by_default(robust):
 
 
 def test_shipped_robust_policy_acts_on_the_v1_observation(robust):
-    from agents.policies import observation_kwargs
+    from agents.controllers.base import observation_kwargs
 
     assert robust.obs_dim == 24 and robust.name == "ppo-robust"
     assert observation_kwargs(robust) == {"integrator": True}
@@ -201,8 +201,8 @@ def test_shipped_robust_report_matches_a_fresh_evaluation_as_built(robust):
 def test_shipped_robust_corners_match_the_committed_mismatch_report(robust):
     """The four 10 % heaviness / a_z corners of the reference table's `mismatch` file,
     re-run: the same scores (to 0.02) and the same terminations."""
-    from agents.eval_lib import run_episodes, summarize
-    from agents.suites import make_suite
+    from agents.evaluation.episodes import run_episodes, summarize
+    from agents.evaluation.suites import make_suite
 
     shipped = _shipped("mismatch")
     by_airship = shipped["by_airship"]
