@@ -27,7 +27,9 @@ PAGES = (ROOT / "README.md", ROOT / "docs" / "benchmark.md")
 #: (label, results file, policy name inside it, how it was made)
 ROWS = (
     ("oracle MPC (true state, airship, wind)", "mpc-oracle_{suite}_as_built.json", "mpc-oracle",
-     "python scripts/benchmark_suite.py mpc-oracle {suite} --as-built"),
+     "python scripts/benchmark_suite.py mpc-oracle {suite} --as-built --workers 2"),
+    ("deployable MPC (what a policy sees)", "mpc_{suite}_as_built.json", "mpc",
+     "python scripts/benchmark_suite.py mpc {suite} --as-built --workers 2"),
     ("shipped PPO (`pretrained`, robust)", "{suite}_as_built.json", "ppo-robust",
      "python scripts/evaluate.py --policy pretrained --policy nominal --policy lqi --policy lqr "
      "--suite {suite} --as-built --out docs/results/benchmark"),
@@ -38,10 +40,11 @@ ROWS = (
 #: Rows on the bare model (no lags, no noise): the MPC's own prediction model.
 BARE_ROWS = (
     ("oracle MPC, bare model", "mpc-oracle_small_bare.json", "mpc-oracle",
-     "python scripts/benchmark_suite.py mpc-oracle small"),
+     "python scripts/benchmark_suite.py mpc-oracle small --workers 2"),
     ("oracle MPC, bare model, reversible engines and +/-120 deg vectoring",
      "mpc-oracle_small_bare_reversible.json", "mpc-oracle",
-     "python scripts/benchmark_suite.py mpc-oracle small --actuator-limits reversible"),
+     "python scripts/benchmark_suite.py mpc-oracle small --actuator-limits reversible "
+     "--workers 2"),
 )
 
 
@@ -80,42 +83,136 @@ def _activity(r) -> str:
     return f"{s['action_rate']:.3f} / {travel} / {s['saturated']:.2f}"
 
 
-def table() -> str:
-    """The reference table (markdown) from the results files."""
-    lines = ["| controller | `small` | `small` per wind bin, 0-1 / 1-2 / 2-3 / 3-4 / 4-5 m/s | "
-             "`turbulence` | `mismatch` (cases with a trim) | activity on `small`: command "
-             "change per step / vectoring travel (deg/s) / time on a bound | results |",
-             "|---|---:|---|---:|---:|---|---|"]
+#: Why a results file is missing, by suite (printed under the table).
+NOT_RUN = {"mismatch": "640 episodes: about an hour per MPC variant on a 2-core machine"}
+#: The shipped policy's targets against the bound (the benchmark-bound issue's point 4).
+TARGET_FRACTION, TARGET_TRAVEL = 0.97, 2.0
+#: Said where the oracle scores below the policy: there it bounds nothing.
+BELOW = " (the oracle below PPO: no bound here)"
+
+
+def _files(pattern: str, bare: bool) -> str:
+    if bare:
+        return f"`{pattern}`"
+    return f"`{pattern.format(suite='*')}`"
+
+
+def table(compact: bool = False) -> str:
+    """The reference table (markdown) from the results files; ``compact`` (the README's)
+    leaves out the actuator activity."""
+    head = ("| controller | `small` | `small` per wind bin, 0-1 / 1-2 / 2-3 / 3-4 / 4-5 m/s | "
+            "`turbulence` | `mismatch` (cases with a trim) |")
+    rule = "|---|---:|---|---:|---:|"
+    if not compact:
+        head += (" activity on `small`: command change per step / vectoring travel (deg/s) / "
+                 "time on a bound |")
+        rule += "---|"
+    lines = [head + " results |", rule + "---|"]
+    missing = []
     for label, pattern, policy, _ in ROWS + BARE_ROWS:
         small = _report(pattern.format(suite="small"), policy)
         bare = pattern in [b[1] for b in BARE_ROWS]
         turb = None if bare else _report(pattern.format(suite="turbulence"), policy)
         mism = None if bare else _report(pattern.format(suite="mismatch"), policy)
-        files = ", ".join(f"`{pattern.format(suite=s)}`" for s in (
-            ("small",) if bare else ("small", "turbulence", "mismatch")))
-        lines.append(f"| {label} | {_score(small)} | {_bins(small)} | "
-                     f"{'' if bare else _score(turb)} | "
-                     f"{'' if bare else _score(mism, feasible=True)} | {_activity(small)} | "
-                     f"{files} |")
-    cmds = sorted({c.format(suite="SUITE") for *_, c in ROWS + BARE_ROWS if c})
+        if not bare:
+            missing += [(label, s) for s, r in (("turbulence", turb), ("mismatch", mism))
+                        if r is None]
+        row = (f"| {label} | {_score(small)} | {_bins(small)} | "
+               f"{'' if bare else _score(turb)} | "
+               f"{'' if bare else _score(mism, feasible=True)} |")
+        if not compact:
+            row += f" {_activity(small)} |"
+        lines.append(row + f" {_files(pattern, bare)} |")
     lines += ["", "TWR5 after 30 s (the fraction of time within 5 m of the station from 30 s on; "
               "actuators and sensors as built unless the row says bare; the same seeds for "
-              "every controller). Files in `docs/results/benchmark/`; each made by one of:", ""]
-    lines += [f"- `{c}` (SUITE: small, turbulence, mismatch)" for c in cmds]
-    lines += ["", "Not in the table yet: the deployable MPC (`python scripts/benchmark_suite.py "
-              "mpc small --as-built`), whose suite as built outlasted the time it was given "
-              "(more than 55 minutes on one core: it sets its QP up anew every second), and the "
-              "MPC on `turbulence` and `mismatch`."]
+              "every controller). Files in `docs/results/benchmark/` (`*`: the suite); each "
+              "made by one of:", ""]
+    for *_, c in ROWS + BARE_ROWS:
+        if c:
+            lines.append(f"- `{c.format(suite='SUITE')}`" if "{suite}" in c else f"- `{c}`")
+    if missing:
+        by_suite: dict = {}
+        for label, suite in missing:
+            by_suite.setdefault(suite, []).append(label.split(" (")[0])
+        parts = [f"{', '.join(v)} on `{k}`" + (f" ({NOT_RUN[k]})" if k in NOT_RUN else "")
+                 for k, v in by_suite.items()]
+        lines += ["", "Not run: " + "; ".join(parts) + "."]
     return "\n".join(lines)
 
 
+def _feasible_by_airship(r) -> dict:
+    out: dict = {}
+    for e in r["episodes"]:
+        if e.get("feasibility", "feasible") == "feasible":
+            out.setdefault(e["airship"], []).append(e["twr5_after30"])
+    return {k: sum(v) / len(v) for k, v in out.items()}
+
+
+def targets() -> str:
+    """The shipped policy against its targets (markdown): at least ``TARGET_FRACTION`` of the
+    oracle MPC's score in every wind bin of `small` and on every `mismatch` airship (cases with
+    a trim), at or above the deployable MPC on every suite, vectoring travel at most
+    ``TARGET_TRAVEL`` times the deployable MPC's."""
+    ppo, oracle, deploy = "ppo-robust", "mpc-oracle", "mpc"
+    rows = ["| target | measured | met |", "|---|---|---|"]
+
+    def verdict(ok):
+        return "not run" if ok is None else ("yes" if ok else "**no**")
+
+    p = _report("small_as_built.json", ppo)
+    o = _report("mpc-oracle_small_as_built.json", oracle)
+    if p and o:
+        for k, (bp, bo) in enumerate(zip(p["by_wind_bin"], o["by_wind_bin"])):
+            f = bp["twr5_after30"] / max(bo["twr5_after30"], 1e-9)
+            rows.append(f"| `small` {k}-{k + 1} m/s: PPO >= {TARGET_FRACTION} x oracle | "
+                        f"{bp['twr5_after30']:.3f} / {bo['twr5_after30']:.3f} = {f:.3f}"
+                        f"{BELOW if f > 1.0 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+    pm = _report("mismatch_as_built.json", ppo)
+    om = _report("mpc-oracle_mismatch_as_built.json", oracle)
+    if pm and om:
+        a, b = _feasible_by_airship(pm), _feasible_by_airship(om)
+        for name in sorted(a):
+            f = a[name] / max(b.get(name, 0.0), 1e-9)
+            rows.append(f"| `mismatch` {name}: PPO >= {TARGET_FRACTION} x oracle | "
+                        f"{a[name]:.3f} / {b.get(name, 0.0):.3f} = {f:.3f}"
+                        f"{BELOW if f > 1.0 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+    else:
+        rows.append(f"| `mismatch` per airship: PPO >= {TARGET_FRACTION} x oracle | not run | "
+                    "not run |")
+    for suite in ("small", "turbulence", "mismatch"):
+        p = _report(f"{suite}_as_built.json", ppo)
+        d = _report(f"mpc_{suite}_as_built.json", deploy)
+        if not (p and d):
+            rows.append(f"| `{suite}`: PPO >= deployable MPC | not run | not run |")
+            rows.append(f"| `{suite}`: PPO's vectoring travel <= {TARGET_TRAVEL} x deployable "
+                        "MPC's | not run | not run |")
+            continue
+        key = "feasible" if suite == "mismatch" else None
+        sp = (p[key] if key else p)["summary"]["twr5_after30"]
+        sd = (d[key] if key else d)["summary"]["twr5_after30"]
+        rows.append(f"| `{suite}`: PPO >= deployable MPC | {sp:.3f} / {sd:.3f} | "
+                    f"{verdict(sp >= sd)} |")
+        tp, td = p["summary"]["vectoring_travel"], d["summary"]["vectoring_travel"]
+        rows.append(f"| `{suite}`: PPO's vectoring travel <= {TARGET_TRAVEL} x deployable MPC's | "
+                    f"{tp:.0f} / {td:.0f} deg/s = {tp / td:.2f} | "
+                    f"{verdict(tp <= TARGET_TRAVEL * td)} |")
+    return "\n".join(rows)
+
+
+def page_block(page: Path) -> str:
+    """What goes between the markers of ``page``: the compact table in the README, the full
+    table and the targets on the benchmark page."""
+    if page.name == "README.md":
+        return table(compact=True)
+    return table() + "\n\nThe shipped policy (`pretrained`) against its targets:\n\n" + targets()
+
+
 def write(pages=PAGES) -> None:
-    """Put :func:`table` between the markers of each page."""
-    t = table()
+    """Put :func:`page_block` between the markers of each page."""
     for page in pages:
         text = page.read_text()
         a, b = text.index(START) + len(START), text.index(END)
-        page.write_text(text[:a] + "\n" + t + "\n" + text[b:])
+        page.write_text(text[:a] + "\n" + page_block(page) + "\n" + text[b:])
 
 
 def main(argv=None) -> int:
@@ -124,7 +221,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.write:
         write()
-    print(table())
+    print(table() + "\n\n" + targets())
     return 0
 
 

@@ -117,3 +117,27 @@ def test_the_site_builds_in_strict_mode(tmp_path):
     assert 'id="agents.controllers.registry.load_policy"' in (site / "api" / "agents" /
                                                   "index.html").read_text()
     assert "Earlier in-place changes" in (site / "changelog" / "index.html").read_text()
+
+
+def _python_blocks(path):
+    import re
+
+    return re.findall(r"```python\n(.*?)```", path.read_text(), re.S)
+
+
+@pytest.mark.parametrize("page", ["README.md", "docs/index.md"])
+def test_the_python_snippets_of_the_front_pages_run(page, monkeypatch):
+    """Every ``python`` block of the README and the docs' home page runs as written (the env
+    loop shortened, a suite replaced by the 10-episode smoke suite): a moved import fails
+    here."""
+    from agents.evaluation import episodes
+
+    blocks = _python_blocks(ROOT / page)
+    assert blocks, page
+    real = episodes.evaluate_policy_on_suite
+    monkeypatch.setattr(episodes, "evaluate_policy_on_suite",
+                        lambda policy, suite="small", **kw: real(
+                            policy, "smoke", **{**kw, "progress": False}))
+    for code in blocks:
+        code = code.replace("range(1200)", "range(20)").replace("num_envs=1024", "num_envs=4")
+        exec(compile(code, page, "exec"), {"__name__": "snippet"})

@@ -18,11 +18,11 @@ def _module():
 
 def test_pages_hold_the_table_of_the_results_files():
     mod = _module()
-    table = mod.table()
     for page in mod.PAGES:
         text = page.read_text()
         block = text[text.index(mod.START) + len(mod.START):text.index(mod.END)]
-        assert block.strip() == table.strip(), f"{page.name}: reference_table.py --write"
+        assert block.strip() == mod.page_block(page).strip(), (
+            f"{page.name}: reference_table.py --write")
 
 
 def test_every_row_names_an_existing_results_file():

@@ -4,6 +4,6 @@ the memory, the optional linearization of the closed-loop check) and a registry 
 controllers: PPO (:mod:`.ppo`), LQR, LQI and trim-hold (:mod:`.lqr`), MPC (:mod:`.mpc`)."""
 
 from .base import Controller
-from .registry import REGISTRY, make_controller, register
+from .registry import REGISTRY, load_policy, make_controller, register
 
-__all__ = ["Controller", "REGISTRY", "make_controller", "register"]
+__all__ = ["Controller", "REGISTRY", "load_policy", "make_controller", "register"]

@@ -86,6 +86,8 @@ class MPCConfig:
     calm: float = 0.3
     #: In calm air, the heading change (deg) after which the terminal weight is turned anew.
     calm_turn: float = 10.0
+    #: In calm air, the distance (m) beyond which the heading goal is the station's bearing.
+    calm_approach: float = 3.0
     #: Deployable: time constants of the wind low-pass and the disturbance observer, s.
     wind_tau: float = 5.0
     disturbance_tau: float = 4.0
@@ -148,6 +150,7 @@ class _Episode:
         self.mu = 0.0
         self.trim_wind = None
         self.x_ref = self.x_goal = self.v_ref = None
+        self.calm = False
         # deployable
         self.psi = 0.0
         self.wind = None
@@ -383,8 +386,7 @@ class MPCController:
         x_ref = xt.copy()
         x_ref[5] = float(x0[5]) + _wrap(heading - float(x0[5]))
         weights = cfg.weights
-        if calm:
-            weights = replace(weights, state=np.where(np.arange(12) == 5, np.inf, weights.state))
+        ep.calm = calm
         if new_qp or ep.qp is None:
             ep.qp = StageQP(self.H, _limits(model), math.radians(cfg.fin_rate_deg),
                             math.radians(cfg.max_angle_deg), cfg.solver_settings, cfg.solver)
@@ -454,6 +456,17 @@ class MPCController:
             dist = float(np.hypot(d[0], d[1]))
             if dist > cfg.carrot:
                 x_ref[:2] = x0[:2] + d * (cfg.carrot / dist)
+        if ep.calm:
+            # nothing fixes the heading in calm air: towards the station while it is more
+            # than calm_approach away (engines that do not reverse must face where they go;
+            # the linearized plan alone does not find the turn-about), else where it points
+            d = goal[:2] - x0[:2]
+            if float(np.hypot(d[0], d[1])) > cfg.calm_approach:
+                bearing = math.atan2(d[1], d[0])
+                x_ref[5] = float(x0[5]) + _wrap(bearing - float(x0[5]))
+            else:
+                x_ref[5] = float(x0[5])
+            goal = x_ref
         if cfg.heading_step > 0.0:
             e = _wrap(float(goal[5]) - float(x0[5]))
             step = math.radians(cfg.heading_step)
