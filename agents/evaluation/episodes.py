@@ -39,7 +39,7 @@ from agents.evaluation.suites import EpisodeSpec, make_suite, wind_bins
 from airship_gym.dynamics import ACTION_NAMES
 
 __all__ = ["run_episodes", "evaluate_policy_on_suite", "summarize", "markdown_comparison",
-           "METRICS"]
+           "oracle_truth", "METRICS"]
 
 #: Summary metrics and their table headings.
 METRICS = {
@@ -52,6 +52,19 @@ METRICS = {
     "vectoring_travel": "vectoring command travel (deg/s)",
     "termination_rate": "termination rate", "mean_return": "mean return",
 }
+
+
+def oracle_truth(venv) -> dict[str, Any]:
+    """What an oracle (a controller with ``privileged`` True) is told of every sub-environment
+    of ``venv`` (a :class:`~airship_gym.envs.vector.StationKeepingVectorEnv`) before it acts:
+    ``state`` (N, 12) the true states, ``wind_ned`` (N, 3) the mean winds, ``station`` (3,),
+    ``params`` the N airships (``AirshipParams``) and ``low``/``high`` the env's physical action
+    bounds: the ``truth=`` of ``policy.act(obs, truth=...)``."""
+    model = venv.template.model
+    return {"state": venv.states, "wind_ned": venv.winds_ned,
+            "station": np.asarray(venv.template.station, dtype=float),
+            "params": [venv._params(i) for i in range(venv.num_envs)],
+            "low": model.action_low, "high": model.action_high}
 
 
 def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
@@ -127,9 +140,7 @@ def run_episodes(policy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None =
     privileged = bool(getattr(policy, "privileged", False))
     for k in iterator:
         if privileged:  # an oracle (the MPC's bound) is told the truth of every episode
-            truth = {"state": venv.states, "wind_ned": venv.winds_ned, "station": station,
-                     "params": [venv._params(i) for i in range(n)], "low": low, "high": high}
-            a = policy.act(obs, truth=truth)
+            a = policy.act(obs, truth=oracle_truth(venv))
         else:
             a = policy.act(obs)
         a = np.clip(np.asarray(a, dtype=np.float64), -1.0, 1.0)

@@ -206,6 +206,14 @@ class MPCController:
         """Forget every episode (the next :meth:`act` starts them anew)."""
         self._episodes = []
 
+    def reset_episodes(self, indices) -> None:
+        """Forget the episodes of the airships ``indices`` of the batch alone (the next
+        :meth:`act` starts them anew, the others keep their plans): for a vector env whose
+        sub-environments reset one by one."""
+        for i in np.atleast_1d(np.asarray(indices, dtype=int)):
+            if 0 <= i < len(self._episodes):
+                self._episodes[int(i)] = _Episode()
+
     def get_memory(self) -> np.ndarray:
         return np.zeros(0)
 
