@@ -79,6 +79,7 @@ nav:
       - Trim feasibility: feasibility.md
       - Closed-loop check: closed-loop.md
       - Model-predictive control: mpc.md
+      - Imitation of the MPC: imitation.md
       - Agents: agents.md
       - Package layout: layout.md
       - Development and tests: testing.md
