@@ -86,6 +86,12 @@ nav:
   - Benchmark: benchmark.md
   - Studies:
       - studies/index.md
+      - "Nominal PPO configuration": studies/ppo-configuration.md
+      - Robust configuration: studies/robust-configuration.md
+      - Robust chain in less time: studies/robust-training-speed.md
+      - Robust observations: studies/robust-observations.md
+      - Light-wind bin: studies/robust-light-wind.md
+      - LQI measured: studies/lqi-design.md
       - Mutation testing: studies/mutation-testing.md
       - The README before the front door: studies/readme-before-the-front-door.md
       - "Sweep report: smoothness": studies/smoothness/report.md
