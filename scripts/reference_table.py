@@ -87,7 +87,7 @@ def _activity(r) -> str:
 NOT_RUN = {"mismatch": "640 episodes: about an hour per MPC variant on a 2-core machine"}
 #: The shipped policy's targets against the bound (the benchmark-bound issue's point 4).
 TARGET_FRACTION, TARGET_TRAVEL = 0.97, 2.0
-#: Said where the oracle scores below the policy: there it bounds nothing.
+#: Said where the oracle scores below the policy by more than 1 %: there it bounds nothing.
 BELOW = " (the oracle below PPO: no bound here)"
 
 
@@ -166,7 +166,7 @@ def targets() -> str:
             f = bp["twr5_after30"] / max(bo["twr5_after30"], 1e-9)
             rows.append(f"| `small` {k}-{k + 1} m/s: PPO >= {TARGET_FRACTION} x oracle | "
                         f"{bp['twr5_after30']:.3f} / {bo['twr5_after30']:.3f} = {f:.3f}"
-                        f"{BELOW if f > 1.0 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+                        f"{BELOW if f > 1.01 else ''} | {verdict(f >= TARGET_FRACTION)} |")
     pm = _report("mismatch_as_built.json", ppo)
     om = _report("mpc-oracle_mismatch_as_built.json", oracle)
     if pm and om:
@@ -175,7 +175,7 @@ def targets() -> str:
             f = a[name] / max(b.get(name, 0.0), 1e-9)
             rows.append(f"| `mismatch` {name}: PPO >= {TARGET_FRACTION} x oracle | "
                         f"{a[name]:.3f} / {b.get(name, 0.0):.3f} = {f:.3f}"
-                        f"{BELOW if f > 1.0 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+                        f"{BELOW if f > 1.01 else ''} | {verdict(f >= TARGET_FRACTION)} |")
     else:
         rows.append(f"| `mismatch` per airship: PPO >= {TARGET_FRACTION} x oracle | not run | "
                     "not run |")
