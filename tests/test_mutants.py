@@ -37,7 +37,7 @@ def test_the_targets_are_every_source_file_of_both_packages_and_nothing_else(tmp
     on_disk = sorted(p.relative_to(ROOT).as_posix() for pkg in ("airship_gym", "agents")
                      for p in (ROOT / pkg).rglob("*.py") if "__pycache__" not in p.parts)
     assert found == on_disk
-    assert "airship_gym/envs/kernels.py" in found and "agents/policies.py" in found
+    assert "airship_gym/envs/kernels.py" in found and "agents/controllers/ppo/policy.py" in found
     assert not any(f.startswith(("tests/", "scripts/", "docs/")) for f in found)
     # a tree of its own: a module in a new subpackage is found, a cache and a data file not
     for rel in ("agents/controllers/new/thing.py", "airship_gym/a.py",
