@@ -162,7 +162,7 @@ def targets() -> str:
     p = _report("small_as_built.json", ppo)
     o = _report("mpc-oracle_small_as_built.json", oracle)
     if p and o:
-        for k, (bp, bo) in enumerate(zip(p["by_wind_bin"], o["by_wind_bin"])):
+        for k, (bp, bo) in enumerate(zip(p["by_wind_bin"], o["by_wind_bin"], strict=True)):
             f = bp["twr5_after30"] / max(bo["twr5_after30"], 1e-9)
             rows.append(f"| `small` {k}-{k + 1} m/s: PPO >= {TARGET_FRACTION} x oracle | "
                         f"{bp['twr5_after30']:.3f} / {bo['twr5_after30']:.3f} = {f:.3f}"

@@ -447,7 +447,12 @@ def test_every_v1_argument_is_refused_naming_itself_or_accepted_and_flies(name, 
     if name == "privileged_airship" and value is True:
         kw["privileged"] = True
     try:
-        env = gym.make(ROBUST_ENV_ID, **kw)
+        if name == "render_mode" and not isinstance(value, str | type(None)):
+            # Gymnasium's make reads a render_mode itself before the env does (and calls
+            # str methods on it): the env's own check is what this project answers for
+            env = StationKeepingEnv(**{**gym.spec(ROBUST_ENV_ID).kwargs, **kw})
+        else:
+            env = gym.make(ROBUST_ENV_ID, **kw)
     except Exception as exc:  # noqa: BLE001 (the contract is what is raised)
         assert _named(exc, name), f"{name}={value!r}: {type(exc).__name__}: {exc}"
         return
