@@ -97,10 +97,6 @@ class MPCConfig:
     trim_grid: float = 0.05
     #: Deployable: Newton steps of the offset-free target at most.
     target_iterations: int = 8
-    #: The governed goal (:meth:`MPCController._govern`): a position at most ``carrot`` m
-    #: and a heading at most ``heading_step`` deg from the airship's (0: the goal itself).
-    carrot: float = 0.0
-    heading_step: float = 0.0
     #: SQP iterations per control step (real-time iteration: 1) and at an episode's first.
     iterations: int = 1
     iterations_first: int = 1
@@ -263,7 +259,7 @@ class MPCController:
                 ep.steps += 1
                 if ep.steps % 10 == 1 and np.any(dists[i]):
                     self._retarget(ep, dists[i], winds[i])
-        # what the QP tracks this step: the goal, brought within reach (see _govern)
+        # what the QP tracks this step (see _govern)
         for i, ep in enumerate(self._episodes):
             self._govern(ep, X0[i])
         # 2-4. shift, roll out, linearize, solve; more than once (a few SQP iterations) at
@@ -449,36 +445,20 @@ class MPCController:
         ep.qp.set_input_reference(v_ref)
 
     def _govern(self, ep: _Episode, x0) -> None:
-        """Bring the goal within reach of the linearized plan: a position at most
-        ``carrot`` metres away on the way to the station, a heading at most ``heading_step``
-        from the current one on the way to the goal's. Far from the goal the quadratic cost
-        of a linearization would otherwise trade everything for position (an airship blown
-        50 m downwind and turned away from the wind keeps pushing the wrong way rather than
-        turn about); the governed goal moves with the airship, so near the station it is the
-        goal itself."""
+        """The state reference of this step: the goal (the trim, or the deployable's
+        offset-free target) with, in calm air, a heading towards the station while it is more
+        than ``calm_approach`` away (engines that do not reverse must face where they go; the
+        linearized plan alone does not find the turn-about), else where the airship points."""
         cfg = self.config
         goal = ep.x_goal if ep.x_goal is not None else ep.x_ref
         x_ref = goal.copy()
-        if cfg.carrot > 0.0:
-            d = goal[:2] - x0[:2]
-            dist = float(np.hypot(d[0], d[1]))
-            if dist > cfg.carrot:
-                x_ref[:2] = x0[:2] + d * (cfg.carrot / dist)
         if ep.calm:
-            # nothing fixes the heading in calm air: towards the station while it is more
-            # than calm_approach away (engines that do not reverse must face where they go;
-            # the linearized plan alone does not find the turn-about), else where it points
             d = goal[:2] - x0[:2]
             if float(np.hypot(d[0], d[1])) > cfg.calm_approach:
                 bearing = math.atan2(d[1], d[0])
                 x_ref[5] = float(x0[5]) + _wrap(bearing - float(x0[5]))
             else:
                 x_ref[5] = float(x0[5])
-            goal = x_ref
-        if cfg.heading_step > 0.0:
-            e = _wrap(float(goal[5]) - float(x0[5]))
-            step = math.radians(cfg.heading_step)
-            x_ref[5] = float(x0[5]) + min(max(e, -step), step)
         ep.qp.set_state_reference(x_ref)
 
     def _shifted(self, ep: _Episode) -> np.ndarray:
