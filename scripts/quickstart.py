@@ -4,8 +4,8 @@ short run and the default.
 
 Usage::
 
-    python scripts/quickstart.py                       # 6M timesteps, small suite
-    python scripts/quickstart.py --timesteps 3e6 --suite full
+    python scripts/quickstart.py                       # 3M timesteps, small suite
+    python scripts/quickstart.py --timesteps 6e6 --suite full
 
 Writes into ``--out`` (default ``results/quickstart``): the run folder ``run/`` (replaced if a
 previous quickstart left one), the evaluation ``evaluation.json`` / ``evaluation.md``, and
@@ -15,14 +15,21 @@ The short run uses the committed hyperparameters except the learning-rate schedu
 the starting rate 3e-4 instead of decaying it to zero, since a decay over only 6M timesteps
 slows the start of learning (0.51 TWR5 after 30 s on the `small` suite with the decay, against
 0.99 on the smoke suite at 6M timesteps in the committed 20M run).
+
+Its PPO updates run on ``--torch-threads`` (default 2) threads, the rollouts on one: on a 2-core
+machine 1.45x the timesteps/s of one thread (12.0k against 8.3k, measured in the same hour).
+A run is reproducible for a given thread count; another count sums in another order. The
+shipped default's closed-loop check runs in a second process while the suite is flown.
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import shutil
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from agents.closed_loop.check import check_policy, default_sweep
@@ -54,9 +61,16 @@ docs/benchmark.md (suites, protocol, the bound) and docs/closed-loop.md (the cri
 """
 
 
+def check_shipped(name: str, cases) -> dict:
+    """The closed-loop check of the shipped policy ``name`` (run in a worker process)."""
+    return check_policy(load_policy(name), cases, settle_seconds=900.0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--timesteps", type=float, default=6e6)
+    ap.add_argument("--timesteps", type=float, default=3e6)
+    ap.add_argument("--torch-threads", type=int, default=2,
+                    help="threads of the PPO update (the rollouts run on one)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--sweep-step", type=float, default=2.5, help="closed-loop wind step, m/s")
@@ -71,6 +85,7 @@ def main(argv=None) -> int:
     hp = load_hyperparams(overrides={"learning_rate": QUICK_LEARNING_RATE})
     res = train(out / "run", hp, seed=args.seed,
                 total_timesteps=int(args.timesteps), eval_every=None, progress_bar=True,
+                torch_threads=args.torch_threads,
                 command=" ".join(["scripts/quickstart.py", *sys.argv[1:]]))
     print(f"      {res.timesteps:,} timesteps in {res.wall_seconds:.0f} s "
           f"({res.timesteps_per_second:,.0f} timesteps/s)")
@@ -85,17 +100,25 @@ def main(argv=None) -> int:
             print(f"      (no shipped policy {name!r} found: skipping it)")
     lqr = load_policy("lqr")
     policies.append(lqr)
+    cases = default_sweep(5.0, args.sweep_step)
+    # the shipped default's check on one core, beside the suite's episodes on the other
+    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
+    shipped_check = (pool.submit(check_shipped, "pretrained", cases)
+                     if any(p.name == "ppo-robust" for p in policies) else None)
     reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
     table = markdown_comparison(reports)
     atomic_write_json(out / "evaluation.json", reports)
     atomic_write_text(out / "evaluation.md", table)
     print(table)
 
-    print("[3/3] closed-loop pole check ...")
-    cases = default_sweep(5.0, args.sweep_step)
+    print("[3/3] closed-loop pole check (the short run and the LQR; the shipped default's "
+          "was checked beside the suite) ...")
     summaries = {}
     for p in [q for q in policies[:-1] if q.name != "ppo-nominal"]:
-        rep = check_policy(p, cases, lqr=lqr, settle_seconds=900.0, progress=True)
+        if p is short:
+            rep = check_policy(p, cases, lqr=lqr, settle_seconds=900.0, progress=True)
+        else:
+            rep = shipped_check.result()
         stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
         atomic_write_json(out / f"{stem}.json", rep)
         atomic_write_text(out / f"{stem}.md", summary_table(rep))
@@ -103,6 +126,7 @@ def main(argv=None) -> int:
         summaries[p.name] = rep["summary"]
         print(f"\n{p.name}:")
         print(summary_table(rep))
+    pool.shutdown()
     from reference_table import table as reference_table
 
     print("\nThe benchmark's reference table (committed results files, actuators and sensors as "
