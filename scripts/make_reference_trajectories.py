@@ -1,6 +1,6 @@
 """Write the reference trajectories that pin every registered env id.
 
-``tests/test_versions.py`` replays, for each ``airship_gym/...`` id in Gymnasium's registry,
+``tests/airship_gym/envs/test_versions.py`` replays, for each ``airship_gym/...`` id in Gymnasium's registry,
 the cases stored here (a seed, optional reset options and a fixed action sequence) through
 ``gym.make(env_id)`` and compares the observations, rewards, terminations, truncations and the
 true state with the stored ones to 1e-10 relative. An id without a reference fails the test.

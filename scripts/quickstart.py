@@ -19,7 +19,8 @@ slows the start of learning (0.51 TWR5 after 30 s on the `small` suite with the 
 Its PPO updates run on ``--torch-threads`` (default 2) threads, the rollouts on one: on a 2-core
 machine 1.45x the timesteps/s of one thread (12.0k against 8.3k, measured in the same hour).
 A run is reproducible for a given thread count; another count sums in another order. The
-shipped default's closed-loop check runs in a second process while the suite is flown.
+shipped default's and the LQR's closed-loop checks run in a second process while the suite
+is flown.
 """
 
 from __future__ import annotations
@@ -61,8 +62,9 @@ docs/benchmark.md (suites, protocol, the bound) and docs/closed-loop.md (the cri
 """
 
 
-def check_shipped(name: str, cases) -> dict:
-    """The closed-loop check of the shipped policy ``name`` (run in a worker process)."""
+def check_named(name: str, cases) -> dict:
+    """The closed-loop check of the controller ``name`` of ``load_policy`` (run in a worker
+    process)."""
     return check_policy(load_policy(name), cases, settle_seconds=900.0)
 
 
@@ -101,29 +103,29 @@ def main(argv=None) -> int:
     lqr = load_policy("lqr")
     policies.append(lqr)
     cases = default_sweep(5.0, args.sweep_step)
-    # the shipped default's check on one core, beside the suite's episodes on the other
+    # the shipped default's and the LQR's checks on one core, beside the suite's episodes and
+    # the short run's check on the other
+    checked = [p for p in policies[1:] if p.name != "ppo-nominal"]
     pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-    shipped_check = (pool.submit(check_shipped, "pretrained", cases)
-                     if any(p.name == "ppo-robust" for p in policies) else None)
+    background = {p.name: pool.submit(check_named, "pretrained" if p.name == "ppo-robust"
+                                      else "lqr", cases) for p in checked}
     reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
     table = markdown_comparison(reports)
     atomic_write_json(out / "evaluation.json", reports)
     atomic_write_text(out / "evaluation.md", table)
     print(table)
 
-    print("[3/3] closed-loop pole check (the short run and the LQR; the shipped default's "
-          "was checked beside the suite) ...")
-    summaries = {}
-    for p in [q for q in policies[:-1] if q.name != "ppo-nominal"]:
+    print("[3/3] closed-loop pole check (the short run here; the shipped default and the LQR "
+          "were checked beside the suite) ...")
+    for p in [short, *checked]:
         if p is short:
-            rep = check_policy(p, cases, lqr=lqr, settle_seconds=900.0, progress=True)
+            rep = check_policy(p, cases, settle_seconds=900.0, progress=True)
         else:
-            rep = shipped_check.result()
+            rep = background[p.name].result()
         stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
         atomic_write_json(out / f"{stem}.json", rep)
         atomic_write_text(out / f"{stem}.md", summary_table(rep))
         plot_pole_maps(rep, out / f"{stem}_pole_map.png")
-        summaries[p.name] = rep["summary"]
         print(f"\n{p.name}:")
         print(summary_table(rep))
     pool.shutdown()

@@ -230,3 +230,55 @@ def test_modules_import_in_a_fresh_interpreter():
     with ThreadPoolExecutor(max_workers=2) as pool:
         failed = [(c[:60], err) for c, rc, err in pool.map(_run_fresh, codes) if rc]
     assert failed == []
+
+
+def _kernel_row_names(module: str) -> list[str]:
+    """Names of the env kernels' row layout (``E_*`` and ``C_*`` offsets of
+    ``airship_gym.envs.kernels``) that ``module`` reads."""
+    path = MODULES[module]
+    tree = ast.parse(path.read_text())
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    aliases, found = set(), []
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.ImportFrom):
+            continue
+        base = package.split(".")[:len(package.split(".")) - node.level + 1] if node.level \
+            else []
+        name = ".".join(base + ([node.module] if node.module else []))
+        if name == "airship_gym.envs.kernels":
+            found += [a.name for a in node.names if a.name[:2] in ("E_", "C_")]
+        elif name == "airship_gym.envs":
+            aliases |= {a.asname or a.name for a in node.names if a.name == "kernels"}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            aliases |= {a.asname for a in node.names
+                        if a.name == "airship_gym.envs.kernels" and a.asname}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                and node.value.id in aliases and node.attr[:2] in ("E_", "C_"):
+            found.append(node.attr)
+    return found
+
+
+def test_agents_use_the_env_model_not_its_row_layout():
+    """Controllers and analyses reach the env's deterministic model through
+    ``airship_gym.envs.plant``; the compiled kernels' row offsets stay inside the env."""
+    users = {m: names for m in MODULES if m.startswith("agents")
+             if (names := _kernel_row_names(m))}
+    assert users == {}
+    # the check sees a use: the plant module itself reads the layout
+    assert "E_X" in _kernel_row_names("airship_gym.envs.plant")
+
+
+def test_tests_mirror_the_packages():
+    """``tests/<package>/<subpackage>/`` for every sub-package with code, and no test folder
+    without its package."""
+    for pkg in PACKAGES:
+        subs = {d.name for d in (ROOT / pkg).iterdir()
+                if (d / "__init__.py").is_file() and any(d.glob("*.py"))}
+        tdirs = {d.name for d in (ROOT / "tests" / pkg).iterdir()
+                 if d.is_dir() and d.name != "__pycache__"}
+        assert tdirs == subs, (pkg, tdirs ^ subs)
+        for d in tdirs:
+            assert (ROOT / "tests" / pkg / d / "__init__.py").is_file()
+            assert list((ROOT / "tests" / pkg / d).glob("test_*.py")), (pkg, d)

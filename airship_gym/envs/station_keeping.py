@@ -439,7 +439,7 @@ class StationKeepingEnv(gym.Env):
     dynamics, the reward, the observation, the action map, the starting-state distribution,
     the episode end, or the random draws of a seeded episode) registers a new id
     (``StationKeeping-v2``, ...) and leaves the old ones as they are; new arguments that are
-    off by default are allowed under the same id. ``tests/test_versions.py`` pins every id
+    off by default are allowed under the same id. ``tests/airship_gym/envs/test_versions.py`` pins every id
     with reference trajectories. Before that rule, both ids were changed in place, as listed
     here (dates UTC, with the revision; ``CHANGELOG.md`` has the same list):
 

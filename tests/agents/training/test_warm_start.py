@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pickle
 import shutil
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,9 +15,8 @@ from agents.training.hyperparams import load_hyperparams, with_registered_env_kw
 from agents.training.train import make_model, make_training_env, train
 from agents.training.warm_start import resolve_source, warm_start
 from airship_gym.envs import ROBUST_ENV_ID
-from tests.helpers import TINY_PPO
+from tests.helpers import ROOT, TINY_PPO
 
-ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "agents" / "pretrained" / "ppo_station_keeping"
 TINY_HP = dict(TINY_PPO)
 

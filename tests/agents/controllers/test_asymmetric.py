@@ -4,7 +4,6 @@ loading and the warm start into it."""
 from __future__ import annotations
 
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -21,9 +20,8 @@ from agents.training.warm_start import warm_start
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.observation import OBS_DIM, OBS_HIGH, OBS_NAMES
 from airship_gym.envs.vector import StationKeepingVectorEnv
-from tests.helpers import TINY_PPO, assert_acts_and_values_as_source
+from tests.helpers import ROOT, TINY_PPO, assert_acts_and_values_as_source
 
-ROOT = Path(__file__).resolve().parents[1]
 NOMINAL = ROOT / "agents" / "pretrained" / "ppo_station_keeping"
 TINY_HP = {**TINY_PPO, "policy": "AsymmetricMlpPolicy"}
 

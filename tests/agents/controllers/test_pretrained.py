@@ -18,8 +18,8 @@ import pytest
 from agents.closed_loop.check import check_policy, default_sweep
 from agents.controllers.registry import load_policy
 from agents.evaluation.episodes import evaluate_policy_on_suite
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 #: The files a shipped policy folder holds: what :func:`load_policy` reads, nothing else.
 SHIPPED = {"model.zip", "vecnormalize.pkl", "config.yml"}
 #: The results files of the reference table and of the closed-loop check.

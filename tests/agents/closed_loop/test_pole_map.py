@@ -4,11 +4,11 @@ closed-loop reports, and what its caption says of them holds."""
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import ROOT
+
 _spec = importlib.util.spec_from_file_location("closed_loop_pole_map",
                                                ROOT / "scripts" / "closed_loop_pole_map.py")
 pole_map = importlib.util.module_from_spec(_spec)

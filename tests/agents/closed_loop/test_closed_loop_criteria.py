@@ -27,6 +27,7 @@ from agents.closed_loop.check import (
 )
 from agents.closed_loop.loop import ClosedLoop, LoopBlocks, loop_matrix
 from airship_gym import AirshipModel
+from tests.helpers import ROOT
 
 EDGE_TOL = 1e-5  # the bisection stops at 1e-6
 
@@ -315,9 +316,8 @@ def test_the_symmetry_is_left_out_of_the_margins():
 # ----------------------------------------------------------------------------- scripts
 def _script(name):
     import importlib.util
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py"
+    path = ROOT / "scripts" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"{name}_script", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

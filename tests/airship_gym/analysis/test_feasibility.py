@@ -23,6 +23,7 @@ from airship_gym.analysis.feasibility import (
     relaxed_limits,
     trim_feasibility,
 )
+from tests.helpers import ROOT
 
 P0 = AirshipParams.as800()
 CALM = (0.0, 0.0, 0.0)
@@ -206,9 +207,8 @@ def test_the_map_script_classifies_its_cells():
     """The light airship with the CG aft: no trim in calm air within the AS800's limits
     (reversible only), one in a 2 m/s headwind (the test above)."""
     import importlib.util
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parent.parent / "scripts" / "feasibility.py"
+    path = ROOT / "scripts" / "feasibility.py"
     spec = importlib.util.spec_from_file_location("feasibility_script", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

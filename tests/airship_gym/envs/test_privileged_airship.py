@@ -5,7 +5,6 @@ asymmetric policy whose critic reads it."""
 from __future__ import annotations
 
 import pickle
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -20,9 +19,8 @@ from airship_gym import AirshipParams
 from airship_gym.envs import ROBUST_ENV_ID, StationKeepingEnv
 from airship_gym.envs.sb3 import StationKeepingSB3VecEnv
 from airship_gym.envs.station_keeping import AIRSHIP_OBS_NAMES, N_AIRSHIP_OBS
-from tests.helpers import TINY_PPO, assert_acts_and_values_as_source
+from tests.helpers import ROOT, TINY_PPO, assert_acts_and_values_as_source
 
-ROOT = Path(__file__).resolve().parents[1]
 ROBUST = ROOT / "agents" / "pretrained" / "ppo_robust"
 TINY_HP = {**TINY_PPO, "policy": "AsymmetricMlpPolicy",
            "env_kwargs": {"sensor_noise": None, "privileged_airship": True}}

@@ -25,9 +25,8 @@ import yaml
 
 from agents.controllers.ppo.run import find_checkpoint
 from agents.training.train import train
-from tests.helpers import TINY_PPO, load_script
+from tests.helpers import ROOT, TINY_PPO, load_script
 
-ROOT = Path(__file__).resolve().parents[1]
 TINY_HP = dict(TINY_PPO)
 TINY = ["--set", "n_envs=4", "--set", "n_steps=64", "--set", "batch_size=64",
         "--set", "n_epochs=2", "--eval-every", "0", "--no-progress"]

@@ -25,6 +25,7 @@ import pytest
 
 from agents.experiments import aggregate as agg
 from agents.experiments.sweep import RESULTS_FORMAT, load_sweep, run_sweep, trial_hyperparams
+from tests.helpers import ROOT
 
 
 def _has(module: str) -> bool:
@@ -383,7 +384,7 @@ def test_script_refuses_a_bad_file_and_rebuilds_a_report(tmp_path, capsys, scrip
 
 
 def test_shipped_sweep_files():
-    root = Path(__file__).resolve().parents[1] / "agents" / "experiments" / "sweeps"
+    root = ROOT / "agents" / "experiments" / "sweeps"
     smooth = load_sweep(root / "smoothness.yml")
     assert smooth.space == {"smoothness_coef": {"grid": [1.0, 0.0]}}
     assert smooth.seeds == [1, 2, 3, 4, 5] and smooth.timesteps is None
@@ -807,10 +808,10 @@ def test_a_sweep_runs_on_a_token_authenticated_head_through_address(tmp_path):
 
     def cli(out: str, **env) -> subprocess.CompletedProcess:
         return subprocess.run(
-            [sys.executable, str(Path(__file__).resolve().parents[1] / "scripts" / "sweep.py"),
+            [sys.executable, str(ROOT / "scripts" / "sweep.py"),
              "run", str(sweep), "--out", str(tmp_path / out), "--address", address,
              "--reps", "200"], env={**base, "HOME": str(client), **env}, capture_output=True,
-            text=True, timeout=900, cwd=Path(__file__).resolve().parents[1])
+            text=True, timeout=900, cwd=ROOT)
 
     try:
         started = time.monotonic()

@@ -28,8 +28,6 @@ from airship_gym.dynamics import core
 from airship_gym.envs.observation import observe64
 from tests.helpers import MIRROR_STATE, MIRROR_WIND, mirror_action
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture(scope="module")
 def lqr():

@@ -16,15 +16,14 @@ flags exactly.
 from __future__ import annotations
 
 import importlib.util
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
 
 import airship_gym  # noqa: F401  (registers the ids)
+from tests.helpers import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data" / "reference_trajectories.npz"
 
 _spec = importlib.util.spec_from_file_location(

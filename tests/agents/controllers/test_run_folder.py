@@ -18,9 +18,10 @@ from agents.controllers.ppo import run as run_folder
 from agents.controllers.ppo.policy import PPOPolicy
 from agents.controllers.registry import load_policy
 from airship_gym.envs import StationKeepingEnv
+from tests.helpers import ROOT
 
 #: Observations and actions of the shipped policies recorded with the code before the move.
-RECORDED = json.loads((Path(__file__).parent / "data" / "pretrained_actions.json").read_text())
+RECORDED = json.loads((ROOT / "tests" / "data" / "pretrained_actions.json").read_text())
 
 
 @pytest.mark.parametrize("spec", ["robust", "nominal"])

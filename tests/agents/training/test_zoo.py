@@ -17,7 +17,6 @@ import re
 import subprocess
 import sys
 from collections import OrderedDict
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -60,8 +59,8 @@ from agents.training.hyperparams import (  # noqa: E402
 from agents.training.train import make_model, make_training_env  # noqa: E402
 from agents.training.zoo import SmoothnessCallback  # noqa: E402
 from airship_gym.envs import ENV_ID, ROBUST_DEFAULTS, ROBUST_ENV_ID  # noqa: E402
+from tests.helpers import ROOT  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
 PPO_YML = ROOT / "agents" / "training" / "ppo.yml"
 ENV_NAME = ENV_ID.replace("/", "-")  # rl-zoo3's folder and file name of the env
 #: The run of the module's fixture: 3 updates of 4 airships x 256 steps.

@@ -12,6 +12,7 @@ from agents.controllers.registry import load_policy
 from agents.evaluation.episodes import oracle_truth
 from agents.training import imitation as im
 from airship_gym.envs.vector import StationKeepingVectorEnv
+from tests.helpers import ROOT
 
 #: Tiny runs: two airships, ten steps each per iteration, one epoch.
 TINY = dict(steps_per_iteration=20, num_envs=2, workers=1, epochs=1, seed=3)
@@ -153,9 +154,8 @@ def test_an_existing_run_is_resumed_only_with_its_settings(run):
 
 def test_the_command_line_reports_bad_arguments(tmp_path, capsys):
     import importlib.util
-    from pathlib import Path
 
-    path = Path(__file__).resolve().parents[1] / "scripts" / "imitate.py"
+    path = ROOT / "scripts" / "imitate.py"
     spec = importlib.util.spec_from_file_location("imitate_cli", path)
     cli = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(cli)
