@@ -1,9 +1,10 @@
 """Write the reference trajectories that pin every registered env id.
 
-``tests/airship_gym/envs/test_versions.py`` replays, for each ``airship_gym/...`` id in Gymnasium's registry,
-the cases stored here (a seed, optional reset options and a fixed action sequence) through
-``gym.make(env_id)`` and compares the observations, rewards, terminations, truncations and the
-true state with the stored ones to 1e-10 relative. An id without a reference fails the test.
+``tests/airship_gym/envs/test_versions.py`` replays, for each ``airship_gym/...`` id in
+Gymnasium's registry, the cases stored here (a seed, optional reset options and a fixed action
+sequence) through ``gym.make(env_id)`` and compares the observations, rewards, terminations,
+truncations and the true state with the stored ones to 1e-10 relative. An id without a
+reference fails the test.
 
 **Regenerating this file goes with a new env id.** An env id is a promise: once registered,
 its dynamics, reward, observation, action map, starting-state distribution and episode end

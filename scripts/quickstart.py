@@ -29,6 +29,7 @@ import argparse
 import multiprocessing
 import shutil
 import sys
+import textwrap
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -47,19 +48,30 @@ from agents.training.train import train
 QUICK_LEARNING_RATE = 3.0e-4
 
 
-CLOSING = """
-What this means. The first table scores each controller on the '{suite}' suite on the bare
-model (constant wind, ideal actuators and sensors): TWR5 after 30 s is the fraction of the
-episode, from 30 s on, that the airship spends within 5 m of the station (1.0: always). The
-short run is a few minutes of PPO; the shipped policies took about an hour each. The reference
-table places the shipped policies, the LQR and LQI against the model-predictive controller:
-the oracle (told the true state, airship and wind) is what a planner on the project's own
-model achieves, the deployable one sees what a policy sees. The closed-loop check linearizes
-each policy's loop at its equilibrium in each wind: "pass" means every mode decays and every
-oscillatory mode is damped to at least the handbook minimum; "no equilibrium" means the loop
-settles into a small limit cycle instead (its amplitude is reported). Read more in
-docs/benchmark.md (suites, protocol, the bound) and docs/closed-loop.md (the criteria).
-"""
+CLOSING = (
+    "What this means. The first table scores each controller on the '{suite}' suite on the bare "
+    "model (constant wind, ideal actuators and sensors): TWR5 after 30 s is the fraction of the "
+    "episode, from 30 s on, that the airship spends within 5 m of the station (1.0: always). "
+    "{short_run} The reference table places the shipped policies, the LQR and LQI against the "
+    "model-predictive controller: the oracle (told the true state, airship and wind) is what a "
+    "planner on the project's own model achieves, the deployable one sees what a policy sees. "
+    "The closed-loop check linearizes each policy's loop at its equilibrium in each wind: "
+    "\"pass\" means every mode decays and every oscillatory mode is damped to at least the "
+    "handbook minimum; \"no equilibrium\" means the loop settles into a small limit cycle "
+    "instead (its amplitude is reported). Read more in docs/benchmark.md (suites, protocol, "
+    "the bound) and docs/closed-loop.md (the criteria).")
+
+
+def short_run_sentence(score: float, timesteps: int, seconds: float) -> str:
+    """What the short run's score says, in a sentence of the closing paragraph."""
+    head = (f"The short run is {timesteps / 1e6:.1f}M timesteps of PPO ({seconds / 60:.1f} "
+            f"minutes here); the shipped policies took 20M (nominal) and 60M (robust), about "
+            "an hour each.")
+    if score < 0.5:
+        return (head + f" At {score:.2f} it has not learned to hold station yet: learning "
+                "takes off between 3M and 6M timesteps (a 6M run, --timesteps 6e6, scored 0.93 "
+                "on one seed), so read its rows as the pipeline at work, not as a result.")
+    return head + f" At {score:.2f} it already holds station most of the time."
 
 
 def check_named(name: str, cases) -> dict:
@@ -68,7 +80,8 @@ def check_named(name: str, cases) -> dict:
     return check_policy(load_policy(name), cases, settle_seconds=900.0)
 
 
-def main(argv=None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    """The main job's command line."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=float, default=3e6)
     ap.add_argument("--torch-threads", type=int, default=2,
@@ -77,6 +90,11 @@ def main(argv=None) -> int:
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--sweep-step", type=float, default=2.5, help="closed-loop wind step, m/s")
     ap.add_argument("--out", default="results/quickstart")
+    return ap
+
+
+def main(argv=None) -> int:
+    ap = build_parser()
     args = ap.parse_args(argv)
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -134,7 +152,9 @@ def main(argv=None) -> int:
     print("\nThe benchmark's reference table (committed results files, actuators and sensors as "
           "built; the MPC is not rerun here):\n")
     print(reference_table())
-    print(CLOSING.format(suite=args.suite))
+    closing = CLOSING.format(suite=args.suite, short_run=short_run_sentence(
+        reports[0]["summary"]["twr5_after30"], res.timesteps, res.wall_seconds))
+    print("\n" + textwrap.fill(closing, width=95) + "\n")
     print(f"done in {time.perf_counter() - t0:.0f} s; results in {out}/")
     return 0
 

@@ -436,12 +436,12 @@ class StationKeepingEnv(gym.Env):
     ## Version History
 
     An id is a promise: from 2026-12-25 on, a change that can affect learning results (the
-    dynamics, the reward, the observation, the action map, the starting-state distribution,
-    the episode end, or the random draws of a seeded episode) registers a new id
+    dynamics, the reward, the observation, the action map, the starting-state distribution, the
+    episode end, or the random draws of a seeded episode) registers a new id
     (``StationKeeping-v2``, ...) and leaves the old ones as they are; new arguments that are
-    off by default are allowed under the same id. ``tests/airship_gym/envs/test_versions.py`` pins every id
-    with reference trajectories. Before that rule, both ids were changed in place, as listed
-    here (dates UTC, with the revision; ``CHANGELOG.md`` has the same list):
+    off by default are allowed under the same id. ``tests/airship_gym/envs/test_versions.py``
+    pins every id with reference trajectories. Before that rule, both ids were changed in
+    place, as listed here (dates UTC, with the revision; ``CHANGELOG.md`` has the same list):
 
     * v1 (registered 2026-12-16, ``4e8814d``): the robust task. Observes the integrated
       position error (24 entries) and, on its defaults, draws the airship from its

@@ -183,7 +183,8 @@ class ParameterDistribution:
         The engines' thrust must be vertical and carry the buoyancy mismatch; the pitch
         settles where ``tan(theta) = -((1 + h) a_x - h x_e) / ((1 + h) a_z - h z_e)``, and the
         vectoring ``sign(h) pi / 2 - theta`` stays inside +/-90 deg only while ``theta`` has
-        the sign of ``h`` (``tests/airship_gym/analysis/test_analysis.py`` pins this against the trim solver)."""
+        the sign of ``h`` (``tests/airship_gym/analysis/test_analysis.py`` pins this against
+        the trim solver)."""
         h = float(heaviness)
         return h * ((1.0 + h) * float(a_x) - h * self.base.engine_x) <= 0.0
 

@@ -1,11 +1,11 @@
 """A mirror-symmetric actor-critic for the station-keeping task.
 
-The AS800 model is symmetric about its x-z plane (the right-hand side satisfies
-``f(S x, M u, S_w w) = S f(x, u, w)`` for the reflection ``y -> -y``; tested in
-``tests/airship_gym/dynamics/test_physics.py``), and so is the task. The reflection acts on the observation as a
-signed permutation ``o -> P_o o`` (lateral position, velocity and airspeed, roll, roll and
-yaw rates, rudder, aileron and tail motor change sign; the two engines swap) and on the action
-as ``a -> P_a a`` (engines swap; rudder, aileron, tail motor change sign).
+The AS800 model is symmetric about its x-z plane (the right-hand side satisfies ``f(S x, M u,
+S_w w) = S f(x, u, w)`` for the reflection ``y -> -y``; tested in
+``tests/airship_gym/dynamics/test_physics.py``), and so is the task. The reflection acts on the
+observation as a signed permutation ``o -> P_o o`` (lateral position, velocity and airspeed,
+roll, roll and yaw rates, rudder, aileron and tail motor change sign; the two engines swap) and
+on the action as ``a -> P_a a`` (engines swap; rudder, aileron, tail motor change sign).
 
 :class:`MirrorMlpPolicy` is SB3's ``MlpPolicy`` evaluated on the observation and its mirror
 image and averaged:

@@ -2,8 +2,8 @@
 
 In calm air the engines' thrust must be vertical and carry the buoyancy mismatch. With the
 heaviness ``h`` and the CG offset ``a_x``, a trim exists only where
-``h ((1 + h) a_x - h x_e) <= 0`` (tests/airship_gym/analysis/test_analysis.py pins that boundary against the trim
-solver). The option mirrors a draw on the other side to ``-a_x``.
+``h ((1 + h) a_x - h x_e) <= 0`` (tests/airship_gym/analysis/test_analysis.py pins that
+boundary against the trim solver). The option mirrors a draw on the other side to ``-a_x``.
 """
 
 from __future__ import annotations
