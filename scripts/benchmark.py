@@ -92,6 +92,15 @@ def main(argv=None) -> int:
         rows.append(("simulator", f"batched 0.1 s step, N={n} (airship-steps/s)", r, r / pend))
 
     rows += B.benchmark_rows(pend, repeats=rep)
+    bd = _fresh(B.bench_vector_breakdown, repeats=rep)
+    rows.append(("env", "one core, N=1024: vector env step "
+                 f"({bd['vector_over_physics']:.2f}x the RK4 alone)", bd["vector"],
+                 bd["vector"] / pend))
+    rows.append(("env", "one core, N=1024: its compiled step alone, no resets "
+                 f"({bd['kernel_over_physics']:.2f}x the RK4; the vector env "
+                 f"{bd['vector_over_kernel']:.2f}x it)", bd["kernel"], bd["kernel"] / pend))
+    rows.append(("env", "one core, N=1024: the RK4 of the dynamics alone, same states",
+                 bd["physics"], bd["physics"] / pend))
 
     train_rows = []
     if not args.no_training:

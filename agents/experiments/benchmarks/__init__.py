@@ -20,6 +20,7 @@ from .envs import (
     bench_env_vs_pendulum,
     bench_gym_step,
     bench_ppo_env_share,
+    bench_vector_breakdown,
     bench_vector_env,
     bench_vector_robust,
     benchmark_rows,
@@ -28,5 +29,6 @@ from .training import bench_ppo_pendulum_default, bench_ppo_station_keeping
 
 __all__ = ["bench_batched_step", "bench_derivatives", "bench_env_step", "bench_env_vs_pendulum",
            "bench_gym_step", "bench_pendulum", "bench_ppo_env_share", "bench_ppo_pendulum_default",
-           "bench_ppo_station_keeping", "bench_simulator_step", "bench_vector_env",
-           "bench_vector_robust", "benchmark_rows", "median_rate", "typical_state"]
+           "bench_ppo_station_keeping", "bench_simulator_step", "bench_vector_breakdown",
+           "bench_vector_env", "bench_vector_robust", "benchmark_rows", "median_rate",
+           "typical_state"]

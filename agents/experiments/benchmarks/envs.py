@@ -14,7 +14,8 @@ import numpy as np
 from airship_gym.envs import ENV_ID
 
 __all__ = ["CLOCKS", "bench_env_step", "bench_env_vs_pendulum", "bench_gym_step",
-           "bench_ppo_env_share", "bench_vector_env", "bench_vector_robust", "benchmark_rows"]
+           "bench_ppo_env_share", "bench_vector_breakdown", "bench_vector_env",
+           "bench_vector_robust", "benchmark_rows"]
 
 
 def bench_gym_step(env_id: str, n_steps: int = 50_000, seed: int = 0, **kwargs) -> float:
@@ -209,4 +210,80 @@ def bench_vector_robust(num_envs: int = 1024, n_steps: int = 1300, repeats: int 
     calm = np.array(rates["calm"])
     for k in ("turbulence_randomized", "v1"):  # against calm in the same repeat
         out[k + "_ratio"] = float(np.median(np.array(rates[k]) / calm))
+    return out
+
+
+def bench_vector_breakdown(num_envs: int = 1024, n_steps: int = 200, repeats: int = 5,
+                           seed: int = 0) -> dict[str, float]:
+    """Where a vector-env step goes, on one core (CPU clock, interleaved, medians of
+    ``repeats``): airship-steps/s of
+
+    - ``vector``: :meth:`StationKeepingVectorEnv.step` (random actions, next-step autoreset:
+      the compiled step, the resets, the info dicts);
+    - ``kernel``: the compiled step alone (``kernels.vec_step``: actions, actuators, RK4,
+      termination, wind, reward, observation) on the same rows, no resets;
+    - ``physics``: the RK4 of the dynamics alone (``core.rk4_batch`` on one numba thread) from
+      the same airship states and winds under the same (physical) actions;
+
+    and the ratios ``vector_over_kernel``, ``kernel_over_physics`` and
+    ``vector_over_physics`` (each median over the repeats of the ratio in the same repeat).
+    Sets numba's thread count to 1 for the process: run it in a process of its own.
+    """
+    import numba
+
+    from airship_gym.dynamics import core
+    from airship_gym.envs import kernels as K
+    from airship_gym.simulation.simulator import substeps_for
+
+    numba.set_num_threads(1)
+    envs = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point",
+                        num_threads=1)
+    envs.reset(seed=seed)
+    v = envs.unwrapped
+    rng = np.random.default_rng(seed)
+    actions = [rng.uniform(-1, 1, (num_envs, 7)).astype(np.float32) for _ in range(16)]
+    for a in actions[:5]:
+        envs.step(a)
+    model, dt = v.template.model, v.template.dt
+    nsub = substeps_for(dt)
+    stepped = np.ones(num_envs, dtype=bool)
+    ok = np.empty(num_envs, dtype=np.bool_)
+    rates: dict[str, list[float]] = {"vector": [], "kernel": [], "physics": []}
+
+    def timed(f) -> float:
+        t0 = time.process_time()
+        f()
+        return num_envs * n_steps / (time.process_time() - t0)
+
+    def run_vector():
+        for i in range(n_steps):
+            envs.step(actions[i & 15])
+
+    def run_kernel():
+        E, C, P, R = v._E.copy(), v._C, v._P.copy(), v._R.copy()
+        obs, codes = v._obs.copy(), v._codes.copy()
+        for i in range(n_steps):
+            K.vec_step(actions[i & 15], E, C, P, R, obs, stepped, codes)
+
+    low, high = model.action_low, model.action_high
+    physical = [np.ascontiguousarray(low + 0.5 * (a + 1.0) * (high - low)) for a in actions]
+
+    def run_physics():
+        X0, W = v.states, v.winds_ned  # calm air: the mean wind is the wind of the step
+        for i in range(n_steps):
+            X = X0.copy()
+            core.rk4_batch(X, physical[i & 15], W, model.P, model._form, model.aero, dt,
+                           nsub, ok)
+
+    run_kernel()
+    run_physics()
+    for _ in range(repeats):
+        for k, f in (("vector", run_vector), ("kernel", run_kernel), ("physics", run_physics)):
+            rates[k].append(timed(f))
+    envs.close()
+    r = {k: np.array(x) for k, x in rates.items()}
+    out = {k: float(np.median(x)) for k, x in r.items()}
+    out["vector_over_kernel"] = float(np.median(r["vector"] / r["kernel"]))
+    out["kernel_over_physics"] = float(np.median(r["kernel"] / r["physics"]))
+    out["vector_over_physics"] = float(np.median(r["vector"] / r["physics"]))
     return out
