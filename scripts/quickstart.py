@@ -16,9 +16,10 @@ the starting rate 3e-4 instead of decaying it to zero, since a decay over only 6
 slows the start of learning (0.51 TWR5 after 30 s on the `small` suite with the decay, against
 0.99 on the smoke suite at 6M timesteps in the committed 20M run).
 
-Its PPO updates run on ``--torch-threads`` (default 2) threads, the rollouts on one: on a 2-core
-machine 1.45x the timesteps/s of one thread (12.0k against 8.3k, measured in the same hour).
-A run is reproducible for a given thread count; another count sums in another order. The
+Its PPO updates run on ``--torch-threads`` threads, the rollouts on one; by default two on an
+idle machine (on two cores 1.45x the timesteps/s of one thread: 12.0k against 8.3k, measured
+in the same hour) and one on a busy one (:func:`update_threads`). A run is reproducible for a
+given thread count; another count sums in another order. The
 shipped default's and the LQR's closed-loop checks run in a second process while the suite
 is flown.
 """
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing
+import os
 import shutil
 import sys
 import textwrap
@@ -62,6 +64,32 @@ CLOSING = (
     "the bound) and docs/closed-loop.md (the criteria).")
 
 
+def busy_cores(interval: float = 0.5) -> float:
+    """Cores the rest of the machine keeps busy, measured over ``interval`` seconds from
+    ``/proc/stat`` (Linux; elsewhere the 1-minute load average)."""
+    def sample():
+        with open("/proc/stat") as f:
+            v = [float(x) for x in f.readline().split()[1:]]
+        return sum(v), v[3] + v[4]  # total, idle + iowait
+
+    try:
+        t0, i0 = sample()
+        time.sleep(interval)
+        t1, i1 = sample()
+    except OSError:
+        return os.getloadavg()[0]
+    return (os.cpu_count() or 1) * (1.0 - (i1 - i0) / max(t1 - t0, 1e-9))
+
+
+def update_threads(busy: float | None = None, cpus: int | None = None) -> int:
+    """Threads of the PPO update: 2 when the machine is idle (less than half a core busy, two
+    cores or more), else 1. On two busy cores the update's two threads wait on each other:
+    1,400 timesteps/s beside two MPC workers, where one thread ran at 5,000."""
+    busy = busy_cores() if busy is None else busy
+    cpus = (os.cpu_count() or 1) if cpus is None else cpus
+    return 2 if cpus >= 2 and busy < 0.5 else 1
+
+
 def short_run_sentence(score: float, timesteps: int, seconds: float) -> str:
     """What the short run's score says, in a sentence of the closing paragraph."""
     head = (f"The short run is {timesteps / 1e6:.1f}M timesteps of PPO ({seconds / 60:.1f} "
@@ -84,8 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The main job's command line."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--timesteps", type=float, default=3e6)
-    ap.add_argument("--torch-threads", type=int, default=2,
-                    help="threads of the PPO update (the rollouts run on one)")
+    ap.add_argument("--torch-threads", type=int, default=None,
+                    help="threads of the PPO update (the rollouts run on one); default: two "
+                         "on an idle machine, one on a busy one (update_threads)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--suite", default="small", choices=sorted(SUITES))
     ap.add_argument("--sweep-step", type=float, default=2.5, help="closed-loop wind step, m/s")
@@ -99,13 +128,15 @@ def main(argv=None) -> int:
     out = Path(args.out)
     t0 = time.perf_counter()
 
-    print(f"[1/3] training PPO for {args.timesteps:,.0f} timesteps ...")
+    threads = update_threads() if args.torch_threads is None else args.torch_threads
+    print(f"[1/3] training PPO for {args.timesteps:,.0f} timesteps (update on {threads} "
+          f"thread{'s' if threads > 1 else ''}) ...")
     if (out / "run").exists():
         shutil.rmtree(out / "run")
     hp = load_hyperparams(overrides={"learning_rate": QUICK_LEARNING_RATE})
     res = train(out / "run", hp, seed=args.seed,
                 total_timesteps=int(args.timesteps), eval_every=None, progress_bar=True,
-                torch_threads=args.torch_threads,
+                torch_threads=threads,
                 command=" ".join(["scripts/quickstart.py", *sys.argv[1:]]))
     print(f"      {res.timesteps:,} timesteps in {res.wall_seconds:.0f} s "
           f"({res.timesteps_per_second:,.0f} timesteps/s)")

@@ -7,9 +7,14 @@ import textwrap
 
 
 def test_defaults_are_the_measured_main_job(script):
-    """3M timesteps on two update threads: the budget the README's time is measured with."""
-    args = script("quickstart").build_parser().parse_args([])
-    assert (args.timesteps, args.torch_threads, args.suite) == (3e6, 2, "small")
+    """3M timesteps: the budget the README's time is measured with."""
+    q = script("quickstart")
+    args = q.build_parser().parse_args([])
+    assert (args.timesteps, args.torch_threads, args.suite) == (3e6, None, "small")
+    # two update threads on an idle machine of two cores or more, one otherwise
+    assert q.update_threads(busy=0.1, cpus=2) == 2
+    assert q.update_threads(busy=0.6, cpus=2) == 1
+    assert q.update_threads(busy=0.0, cpus=1) == 1
 
 
 def test_closing_paragraph_says_what_the_short_run_score_means(script):
@@ -22,3 +27,18 @@ def test_closing_paragraph_says_what_the_short_run_score_means(script):
     text = textwrap.fill(q.CLOSING.format(suite="small", short_run=low), 95)
     assert "{" not in text and "'small' suite" in text
     assert max(len(line) for line in text.splitlines()) <= 95
+
+
+def test_busy_cores_sees_a_process_that_spins(script):
+    """A child process spinning on one core shows as about one busy core."""
+    import subprocess
+    import sys
+
+    q = script("quickstart")
+    child = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        busy = q.busy_cores(0.5)
+    finally:
+        child.kill()
+        child.wait()
+    assert busy >= 0.7
