@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -141,3 +142,25 @@ def test_the_python_snippets_of_the_front_pages_run(page, monkeypatch):
     for code in blocks:
         code = code.replace("range(1200)", "range(20)").replace("num_envs=1024", "num_envs=4")
         exec(compile(code, page, "exec"), {"__name__": "snippet"})
+
+
+#: Modules of ``airship_gym`` left out of the API reference: compiled internals behind public
+#: faces (``AirshipModel`` for the dynamics kernels and the parameter packing, ``EnvPlant`` and
+#: the envs for the env kernels).
+INTERNAL_MODULES = {"airship_gym.dynamics.core", "airship_gym.dynamics.layout",
+                    "airship_gym.envs.kernels"}
+
+
+def test_every_public_module_of_airship_gym_is_in_the_api_reference():
+    rendered = set()
+    for page in (ROOT / "docs" / "api").glob("*.md"):
+        rendered |= set(re.findall(r"^::: ([\w.]+)", page.read_text(), flags=re.M))
+    modules = set()
+    for path in (ROOT / "airship_gym").rglob("*.py"):
+        parts = list(path.relative_to(ROOT).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if not any(x.startswith("_") for x in parts):
+            modules.add(".".join(parts))
+    assert sorted(modules - INTERNAL_MODULES - rendered) == []
+    assert INTERNAL_MODULES <= modules  # no stale entry
