@@ -233,6 +233,7 @@ def bench_vector_breakdown(num_envs: int = 1024, n_steps: int = 200, repeats: in
 
     from airship_gym.dynamics import core
     from airship_gym.envs import kernels as K
+    from airship_gym.envs.actions import action_to_physical
     from airship_gym.simulation.simulator import substeps_for
 
     numba.set_num_threads(1)
@@ -250,10 +251,12 @@ def bench_vector_breakdown(num_envs: int = 1024, n_steps: int = 200, repeats: in
     ok = np.empty(num_envs, dtype=np.bool_)
     rates: dict[str, list[float]] = {"vector": [], "kernel": [], "physics": []}
 
+    timer = _clock("cpu")
+
     def timed(f) -> float:
-        t0 = time.process_time()
+        t0 = timer()
         f()
-        return num_envs * n_steps / (time.process_time() - t0)
+        return num_envs * n_steps / (timer() - t0)
 
     def run_vector():
         for i in range(n_steps):
@@ -265,8 +268,8 @@ def bench_vector_breakdown(num_envs: int = 1024, n_steps: int = 200, repeats: in
         for i in range(n_steps):
             K.vec_step(actions[i & 15], E, C, P, R, obs, stepped, codes)
 
-    low, high = model.action_low, model.action_high
-    physical = [np.ascontiguousarray(low + 0.5 * (a + 1.0) * (high - low)) for a in actions]
+    physical = [np.ascontiguousarray(action_to_physical(a, model.action_low, model.action_high))
+                for a in actions]  # the env's own action map
 
     def run_physics():
         X0, W = v.states, v.winds_ned  # calm air: the mean wind is the wind of the step
