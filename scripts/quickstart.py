@@ -143,41 +143,38 @@ def main(argv=None) -> int:
 
     print(f"[2/3] evaluating on the '{args.suite}' suite ...")
     short = PPOPolicy.load(out / "run", name="ppo-short-run")
-    policies = [short]
+    named = {}  # load_policy name -> controller
     for name in ("pretrained", "nominal"):
         try:
-            policies.append(load_policy(name))
+            named[name] = load_policy(name)
         except FileNotFoundError:
             print(f"      (no shipped policy {name!r} found: skipping it)")
-    lqr = load_policy("lqr")
-    policies.append(lqr)
+    named["lqr"] = load_policy("lqr")
+    policies = [short, *named.values()]
     cases = default_sweep(5.0, args.sweep_step)
+    checked = [name for name in ("pretrained", "lqr") if name in named]
     # the shipped default's and the LQR's checks on one core, beside the suite's episodes and
     # the short run's check on the other
-    checked = [p for p in policies[1:] if p.name != "ppo-nominal"]
-    pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"))
-    background = {p.name: pool.submit(check_named, "pretrained" if p.name == "ppo-robust"
-                                      else "lqr", cases) for p in checked}
-    reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
-    table = markdown_comparison(reports)
-    atomic_write_json(out / "evaluation.json", reports)
-    atomic_write_text(out / "evaluation.md", table)
-    print(table)
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        background = {name: pool.submit(check_named, name, cases) for name in checked}
+        reports = [evaluate_policy_on_suite(p, args.suite, progress=True) for p in policies]
+        table = markdown_comparison(reports)
+        atomic_write_json(out / "evaluation.json", reports)
+        atomic_write_text(out / "evaluation.md", table)
+        print(table)
 
-    print("[3/3] closed-loop pole check (the short run here; the shipped default and the LQR "
-          "were checked beside the suite) ...")
-    for p in [short, *checked]:
-        if p is short:
-            rep = check_policy(p, cases, settle_seconds=900.0, progress=True)
-        else:
-            rep = background[p.name].result()
-        stem = "closed_loop" if p is short else f"closed_loop_{p.name}"
+        print("[3/3] closed-loop pole check (the short run here; the shipped default and the "
+              "LQR were checked beside the suite) ...")
+        checks = [("closed_loop", short.name,
+                   check_policy(short, cases, settle_seconds=900.0, progress=True))]
+        checks += [(f"closed_loop_{named[n].name}", named[n].name, background[n].result())
+                   for n in checked]
+    for stem, label, rep in checks:
         atomic_write_json(out / f"{stem}.json", rep)
         atomic_write_text(out / f"{stem}.md", summary_table(rep))
         plot_pole_maps(rep, out / f"{stem}_pole_map.png")
-        print(f"\n{p.name}:")
+        print(f"\n{label}:")
         print(summary_table(rep))
-    pool.shutdown()
     from reference_table import table as reference_table
 
     print("\nThe benchmark's reference table (committed results files, actuators and sensors as "
