@@ -84,7 +84,7 @@ def _activity(r) -> str:
 
 
 #: Why a results file is missing, by suite (printed under the table).
-NOT_RUN = {"mismatch": "640 episodes: about an hour per MPC variant on a 2-core machine"}
+NOT_RUN = {"mismatch": "640 episodes: 33-37 minutes per MPC variant on two worker processes"}
 #: The shipped policy's targets against the bound (the benchmark-bound issue's point 4).
 TARGET_FRACTION, TARGET_TRAVEL = 0.97, 2.0
 #: Said where the oracle scores below the policy by more than 1 %: there it bounds nothing.
@@ -148,6 +148,17 @@ def _feasible_by_airship(r) -> dict:
     return {k: sum(v) / len(v) for k, v in out.items()}
 
 
+def _verdict(ok: bool) -> str:
+    return "yes" if ok else "**no**"
+
+
+def _fraction_row(what: str, ppo: float, oracle: float) -> str:
+    """A target row: PPO's score at least ``TARGET_FRACTION`` of the oracle's."""
+    f = ppo / max(oracle, 1e-9)
+    return (f"| {what}: PPO >= {TARGET_FRACTION} x oracle | {ppo:.3f} / {oracle:.3f} = "
+            f"{f:.3f}{BELOW if f > 1.01 else ''} | {_verdict(f >= TARGET_FRACTION)} |")
+
+
 def targets() -> str:
     """The shipped policy against its targets (markdown): at least ``TARGET_FRACTION`` of the
     oracle MPC's score in every wind bin of `small` and on every `mismatch` airship (cases with
@@ -156,26 +167,18 @@ def targets() -> str:
     ppo, oracle, deploy = "ppo-robust", "mpc-oracle", "mpc"
     rows = ["| target | measured | met |", "|---|---|---|"]
 
-    def verdict(ok):
-        return "not run" if ok is None else ("yes" if ok else "**no**")
-
     p = _report("small_as_built.json", ppo)
     o = _report("mpc-oracle_small_as_built.json", oracle)
     if p and o:
         for k, (bp, bo) in enumerate(zip(p["by_wind_bin"], o["by_wind_bin"], strict=True)):
-            f = bp["twr5_after30"] / max(bo["twr5_after30"], 1e-9)
-            rows.append(f"| `small` {k}-{k + 1} m/s: PPO >= {TARGET_FRACTION} x oracle | "
-                        f"{bp['twr5_after30']:.3f} / {bo['twr5_after30']:.3f} = {f:.3f}"
-                        f"{BELOW if f > 1.01 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+            rows.append(_fraction_row(f"`small` {k}-{k + 1} m/s", bp["twr5_after30"],
+                                      bo["twr5_after30"]))
     pm = _report("mismatch_as_built.json", ppo)
     om = _report("mpc-oracle_mismatch_as_built.json", oracle)
     if pm and om:
         a, b = _feasible_by_airship(pm), _feasible_by_airship(om)
         for name in sorted(a):
-            f = a[name] / max(b.get(name, 0.0), 1e-9)
-            rows.append(f"| `mismatch` {name}: PPO >= {TARGET_FRACTION} x oracle | "
-                        f"{a[name]:.3f} / {b.get(name, 0.0):.3f} = {f:.3f}"
-                        f"{BELOW if f > 1.01 else ''} | {verdict(f >= TARGET_FRACTION)} |")
+            rows.append(_fraction_row(f"`mismatch` {name}", a[name], b.get(name, 0.0)))
     else:
         rows.append(f"| `mismatch` per airship: PPO >= {TARGET_FRACTION} x oracle | not run | "
                     "not run |")
@@ -191,11 +194,11 @@ def targets() -> str:
         sp = (p[key] if key else p)["summary"]["twr5_after30"]
         sd = (d[key] if key else d)["summary"]["twr5_after30"]
         rows.append(f"| `{suite}`: PPO >= deployable MPC | {sp:.3f} / {sd:.3f} | "
-                    f"{verdict(sp >= sd)} |")
+                    f"{_verdict(sp >= sd)} |")
         tp, td = p["summary"]["vectoring_travel"], d["summary"]["vectoring_travel"]
         rows.append(f"| `{suite}`: PPO's vectoring travel <= {TARGET_TRAVEL} x deployable MPC's | "
                     f"{tp:.0f} / {td:.0f} deg/s = {tp / td:.2f} | "
-                    f"{verdict(tp <= TARGET_TRAVEL * td)} |")
+                    f"{_verdict(tp <= TARGET_TRAVEL * td)} |")
     return "\n".join(rows)
 
 
