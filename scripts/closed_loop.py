@@ -28,10 +28,11 @@ import shlex
 import sys
 
 from agents.closed_loop.check import DIRECTIONS, check_policy, default_sweep
-from agents.closed_loop.loop import SETTLE_SECONDS, env_loop_class, loop_kwargs
+from agents.closed_loop.loop import SETTLE_SECONDS, env_loop_class
 from agents.closed_loop.report import plot_pole_maps, summary_table
 from agents.controllers.registry import load_policy
 from agents.io import atomic_write_json, atomic_write_text
+from airship_gym.envs.plant import EnvPlant
 from airship_gym.envs.sampling import Envelope
 from airship_gym.util.validation import check_output_dir, check_real
 
@@ -145,7 +146,7 @@ def main(argv=None) -> int:
     except (TypeError, ValueError, FileNotFoundError) as exc:
         ap.error(f"--policy {args.policy}: {exc}")
     lqr = None if args.no_lqr else load_policy("lqr", wind_max=args.wind_max)
-    env_kwargs = loop_kwargs(getattr(policy, "env_kwargs", {}))
+    env_kwargs = EnvPlant.plant_kwargs(getattr(policy, "env_kwargs", {}))
     if args.as_built:
         env_kwargs["actuators"] = True
     cases = default_sweep(args.wind_max, args.step, directions=directions(args.directions))

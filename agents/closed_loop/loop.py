@@ -123,7 +123,7 @@ from airship_gym import AirshipModel
 from airship_gym.dynamics import ACTION_NAMES, core
 from airship_gym.envs.actions import action_to_physical, physical_to_action
 from airship_gym.envs.observation import observe64
-from airship_gym.envs.plant import PLANT_KWARGS, EnvPlant
+from airship_gym.envs.plant import EnvPlant
 from airship_gym.simulation.simulator import substeps_for
 
 #: Time the loop is simulated from the open-loop trim before its equilibrium is polished, s.
@@ -516,16 +516,6 @@ def loop_matrix(blocks: LoopBlocks, gain: float = 1.0, delay: int = 0) -> np.nda
     return M
 
 
-#: Environment arguments that shape the deterministic loop (the rest, noise, turbulence,
-#: gusts and randomization, is what the check holds still or replaces by the model).
-LOOP_KWARGS = PLANT_KWARGS
-
-
-def loop_kwargs(env_kwargs: dict | None) -> dict:
-    """The entries of ``env_kwargs`` that shape the loop (:data:`LOOP_KWARGS`)."""
-    return EnvPlant.plant_kwargs(env_kwargs)
-
-
 class EnvLoop(ClosedLoop):
     """:class:`~agents.closed_loop.loop.ClosedLoop` of a station-keeping env configuration.
 
@@ -546,7 +536,7 @@ class EnvLoop(ClosedLoop):
 
     def __init__(self, policy, model: AirshipModel, wind_ned, dt: float = 0.1,
                  station=(0.0, 0.0, 0.0), env_kwargs: dict | None = None) -> None:
-        self.plant = EnvPlant(loop_kwargs(env_kwargs), params=model.params,
+        self.plant = EnvPlant(env_kwargs, params=model.params,
                               formulation=model.formulation, dt=dt, wind_ned=wind_ned,
                               station=station)
         super().__init__(policy, model, wind_ned, dt=dt, station=station,
@@ -585,7 +575,7 @@ class EnvLoop(ClosedLoop):
 def env_loop_class(env_kwargs: dict | None):
     """A ``loop_class`` for :func:`agents.closed_loop.check.check_policy` flying ``env_kwargs``'s
     actuators, command delay and integrator (:class:`ClosedLoop` itself when none is on)."""
-    kw = loop_kwargs(env_kwargs)
+    kw = EnvPlant.plant_kwargs(env_kwargs)
     if EnvPlant(kw).is_airship_only:
         return ClosedLoop
 

@@ -676,14 +676,15 @@ def _closed_loop_check(run_dir: Path, spec: SweepSpec) -> dict[str, Any]:
     """``scripts/closed_loop.py``'s check of the run's policy on the nominal airship (the
     policy's own loop settings); written to ``closed_loop.json`` and ``closed_loop.md``."""
     from agents.closed_loop.check import DIRECTIONS, check_policy, default_sweep
-    from agents.closed_loop.loop import env_loop_class, loop_kwargs
+    from agents.closed_loop.loop import env_loop_class
     from agents.closed_loop.report import summary_table
     from agents.controllers.registry import load_policy
+    from airship_gym.envs.plant import EnvPlant
 
     c = spec.closed_loop
     policy = load_policy(str(run_dir), wind_max=c["wind_max"])
     lqr = load_policy("lqr", wind_max=c["wind_max"]) if c["lqr"] else None
-    env_kwargs = loop_kwargs(getattr(policy, "env_kwargs", {}))
+    env_kwargs = EnvPlant.plant_kwargs(getattr(policy, "env_kwargs", {}))
     dirs = DIRECTIONS if c["directions"] is None else {d: DIRECTIONS[d] for d in c["directions"]}
     report = check_policy(policy, default_sweep(c["wind_max"], c["step"], directions=dirs),
                           lqr=lqr, settle_seconds=c["settle"],

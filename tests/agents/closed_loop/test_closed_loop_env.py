@@ -110,14 +110,14 @@ def test_lqi_through_the_actuators_removes_the_offset_on_a_heavy_airship():
     ("integrator", True, 12 + 3), ("actuators", True, 12 + 7), ("command_delay", True, 12 + 7),
     ("observe_actuators", True, 12 + 7), ("observe_disturbance", True, 12 + 6)])
 def test_each_env_state_alone_gets_the_env_loop(trim, option, value, n_plant):
-    """Each option of :data:`agents.closed_loop.loop.LOOP_KWARGS` alone (the integrator of a ``v1``
+    """Each option of :data:`airship_gym.envs.plant.PLANT_KWARGS` alone (the integrator of a ``v1``
     env without actuators or delay among them) gives the env's loop with its states, not the
     memoryless plain loop; so does the check's default loop of a policy trained with it."""
-    from agents.closed_loop.loop import LOOP_KWARGS, loop_kwargs
+    from airship_gym.envs.plant import PLANT_KWARGS, EnvPlant
 
-    assert option in LOOP_KWARGS
+    assert option in PLANT_KWARGS
     kw = {option: value, "turbulence": 1.0, "sensor_noise": True}
-    assert loop_kwargs(kw) == {option: value}
+    assert EnvPlant.plant_kwargs(kw) == {option: value}
     cls = env_loop_class(kw)
     assert cls is not ClosedLoop
     model, tr = trim
