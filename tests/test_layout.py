@@ -237,26 +237,22 @@ def _kernel_row_names(module: str) -> list[str]:
     ``airship_gym.envs.kernels``) that ``module`` reads."""
     path = MODULES[module]
     tree = ast.parse(path.read_text())
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    parts = (module if path.name == "__init__.py" else module.rpartition(".")[0]).split(".")
     aliases, found = set(), []
-    for node in ast.walk(tree):
-        if not isinstance(node, ast.ImportFrom):
-            continue
-        base = package.split(".")[:len(package.split(".")) - node.level + 1] if node.level \
-            else []
-        name = ".".join(base + ([node.module] if node.module else []))
-        if name == "airship_gym.envs.kernels":
-            found += [a.name for a in node.names if a.name[:2] in ("E_", "C_")]
-        elif name == "airship_gym.envs":
-            aliases |= {a.asname or a.name for a in node.names if a.name == "kernels"}
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             aliases |= {a.asname for a in node.names
                         if a.name == "airship_gym.envs.kernels" and a.asname}
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
-                and node.value.id in aliases and node.attr[:2] in ("E_", "C_"):
-            found.append(node.attr)
+        elif isinstance(node, ast.ImportFrom):
+            base = parts[:len(parts) - node.level + 1] if node.level else []
+            name = ".".join(base + ([node.module] if node.module else []))
+            if name == "airship_gym.envs.kernels":
+                found += [a.name for a in node.names if a.name[:2] in ("E_", "C_")]
+            elif name == "airship_gym.envs":
+                aliases |= {a.asname or a.name for a in node.names if a.name == "kernels"}
+    found += [node.attr for node in ast.walk(tree)
+              if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name)
+              and node.value.id in aliases and node.attr[:2] in ("E_", "C_")]
     return found
 
 

@@ -10,6 +10,7 @@ from airship_gym import AirshipModel
 from airship_gym.analysis.trim import trim_station_keeping
 from airship_gym.envs import StationKeepingEnv
 from airship_gym.envs import kernels as K
+from airship_gym.envs.actions import physical_to_action
 from airship_gym.envs.plant import EnvPlant
 
 CONFIGS = [
@@ -61,12 +62,9 @@ def test_trim_state_is_a_fixed_point(kw):
     tr = trim_station_keeping(model, wind)
     plant = EnvPlant(kw, wind_ned=wind)
     x = plant.trim_state(tr.state, tr.action)
-    a = x[12:19] if plant.n_state > 12 else None
-    from airship_gym.envs.actions import physical_to_action
-
     a0 = physical_to_action(tr.action, model.action_low, model.action_high)
-    if a is not None:
-        np.testing.assert_allclose(a, a0, rtol=0, atol=1e-15)
+    if plant.n_state > 12:  # the actuators sit on the command
+        np.testing.assert_allclose(x[12:19], a0, rtol=0, atol=1e-15)
     x1 = plant.step(x, a0)
     np.testing.assert_allclose(x1, x, rtol=0, atol=1e-6)
     assert plant.integrator_saturated(x) == []
