@@ -57,11 +57,13 @@ METRICS = {
 def oracle_truth(venv) -> dict[str, Any]:
     """What an oracle (a controller with ``privileged`` True) is told of every sub-environment
     of ``venv`` (a :class:`~airship_gym.envs.vector.StationKeepingVectorEnv`) before it acts:
-    ``state`` (N, 12) the true states, ``wind_ned`` (N, 3) the mean winds, ``station`` (3,),
-    ``params`` the N airships (``AirshipParams``) and ``low``/``high`` the env's physical action
-    bounds: the ``truth=`` of ``policy.act(obs, truth=...)``."""
+    ``state`` (N, 12) the true states, ``wind_ned`` (N, 3) the mean winds, ``current_wind_ned``
+    (N, 3) the winds at the airships (mean, turbulence and gust of the next step),
+    ``station`` (3,), ``params`` the N airships (``AirshipParams``) and ``low``/``high`` the
+    env's physical action bounds: the ``truth=`` of ``policy.act(obs, truth=...)``."""
     model = venv.template.model
     return {"state": venv.states, "wind_ned": venv.winds_ned,
+            "current_wind_ned": venv.current_winds_ned,
             "station": np.asarray(venv.template.station, dtype=float),
             "params": [venv._params(i) for i in range(venv.num_envs)],
             "low": model.action_low, "high": model.action_high}

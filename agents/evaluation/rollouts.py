@@ -54,6 +54,7 @@ def rollout(policy, seed: int = 0, wind_ned=None, env_kwargs: dict | None = None
     while not (terminated or truncated):
         if getattr(policy, "privileged", False):  # an oracle is told the truth
             truth = {"state": base.state[None], "wind_ned": np.asarray(base.wind_ned)[None],
+                     "current_wind_ned": base.current_wind_ned[None],
                      "params": [base.model.params], "station": np.asarray(base.station),
                      "low": low, "high": high}
             a = policy.act(obs[None], truth=truth)[0]

@@ -253,6 +253,13 @@ class StationKeepingVectorEnv(VectorEnv):
         """All mean winds (N, 3), NED, m/s, a copy."""
         return self._E[:, K.E_MEAN:K.E_MEAN + 3].copy()
 
+    @property
+    def current_winds_ned(self) -> np.ndarray:
+        """All winds at the airships (N, 3), NED, m/s, a copy: the mean wind plus the
+        turbulence and the gust that act in the next step (what the air data measure, without
+        their noise)."""
+        return self._E[:, K.E_WIND:K.E_WIND + 3].copy()
+
     def set_uncertainty_scale(self, scale: float) -> None:
         """:meth:`StationKeepingEnv.set_uncertainty_scale` for the episodes to come of every
         sub-environment (they share one configuration)."""

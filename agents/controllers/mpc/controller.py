@@ -17,8 +17,12 @@ Each control step (the env's ``dt``) and for each airship of the batch:
 
 Two variants (:data:`VARIANTS`):
 
-- ``"oracle"``: given the true state, airship and mean wind of every episode by the evaluation
-  loop (``privileged = True``); the benchmark's achievable bound for this controller class.
+- ``"oracle"``: given the true state, airship, mean wind and the wind at the airship of every
+  episode by the evaluation loop (``privileged = True``); the benchmark's achievable bound for
+  this controller class. It predicts with the wind at the airship low-passed over
+  ``wind_tau`` (:attr:`MPCConfig.oracle_wind`; in steady wind, the mean wind), and its
+  observer, the deployable's on the true state and airship, takes up the acceleration that
+  this model does not explain (the turbulence's slow part, a gust, the actuators' lags).
 - ``"deployable"``: sees what a policy sees (the env's observation) and flies the nominal
   airship: a heading integrated from the gyros fixes a frame (the task is symmetric about the
   vertical, so any frame will do), the mean wind is the low-passed air-data estimate, and a
@@ -44,6 +48,8 @@ from .qp import StageQP, Weights
 __all__ = ["MPCConfig", "MPCController", "VARIANTS", "riccati_terminal"]
 
 VARIANTS = ("oracle", "deployable")
+#: What the oracle's prediction takes for the wind (:attr:`MPCConfig.oracle_wind`).
+ORACLE_WINDS = ("mean", "now")
 #: Residual acceleration (m/s^2, rad/s^2) at which the deployable's target is an equilibrium.
 TARGET_TOL = 1e-6
 
@@ -91,6 +97,14 @@ class MPCConfig:
     #: Deployable: time constants of the wind low-pass and the disturbance observer, s.
     wind_tau: float = 5.0
     disturbance_tau: float = 4.0
+    #: Oracle: estimate, as the deployable does, the NED acceleration that the true airship in
+    #: the true mean wind does not explain (the slow part of turbulence and gusts, the
+    #: actuators' lags) and plan with it (offset-free); False: plan with the mean wind alone.
+    oracle_observer: bool = True
+    #: Oracle: the wind it predicts with: ``"mean"`` (the episode's mean wind) or ``"now"``
+    #: (the wind at the airship, mean plus turbulence and gust, low-passed over ``wind_tau``
+    #: as the deployable low-passes its air-data estimate).
+    oracle_wind: str = "now"
     #: Deployable: a new trim when the wind estimate moved by this much (m/s).
     retrim: float = 0.25
     #: Deployable: the grid (m/s) its wind estimate is rounded to for a trim.
@@ -179,6 +193,9 @@ class MPCController:
                  config: MPCConfig | None = None, dt: float = 0.1) -> None:
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
+        if config is not None and config.oracle_wind not in ORACLE_WINDS:
+            raise ValueError(f"config.oracle_wind must be one of {ORACLE_WINDS}, got "
+                             f"{config.oracle_wind!r}")
         self.variant = variant
         self.privileged = variant == "oracle"
         self.name = "mpc-oracle" if self.privileged else "mpc"
@@ -238,27 +255,33 @@ class MPCController:
         if self.privileged:
             X0 = np.asarray(truth["state"], dtype=float)
             winds = np.asarray(truth["wind_ned"], dtype=float)
+            trim_winds = winds
+            if self.config.oracle_wind == "now":
+                winds = self._lowpass_wind(np.asarray(truth.get("current_wind_ned", winds),
+                                                      dtype=float))
             station = np.asarray(truth.get("station", np.zeros(3)), dtype=float)
             models = [self._model_of(p) for p in truth["params"]]
-            dists = np.zeros((n, 3))
+            dists = (self._observe_truth(X0, winds, models) if self.config.oracle_observer
+                     else np.zeros((n, 3)))
             low = np.asarray(truth.get("low", self.model.action_low))
             high = np.asarray(truth.get("high", self.model.action_high))
         else:
             X0, winds, dists = self._estimate(o)
+            trim_winds = winds
             station = np.zeros(3)
             models = [self.model] * n
             low, high = self.model.action_low, self.model.action_high
         U = np.zeros((n, 7))
         # 1. references, trims and QPs (new episodes; the deployable's wind moved)
         for i, ep in enumerate(self._episodes):
-            self._prepare(ep, models[i], X0[i], winds[i], station)
+            self._prepare(ep, models[i], X0[i], trim_winds[i], station)
         # offset-free target: the attitude and inputs at which the estimated disturbance is
         # balanced at the station (the steady state of the trim's linearization), every second
-        if not self.privileged:
+        if not self.privileged or self.config.oracle_observer:
             for i, ep in enumerate(self._episodes):
                 ep.steps += 1
                 if ep.steps % 10 == 1 and np.any(dists[i]):
-                    self._retarget(ep, dists[i], winds[i])
+                    self._retarget(ep, dists[i], winds[i], models[i])
         # what the QP tracks this step (see _govern)
         for i, ep in enumerate(self._episodes):
             self._govern(ep, X0[i])
@@ -403,14 +426,14 @@ class MPCController:
         ep.x_goal = None
         ep.trim_wind = wind_seen
 
-    def _retarget(self, ep: _Episode, dist, wind) -> None:
+    def _retarget(self, ep: _Episode, dist, wind, model: AirshipModel | None = None) -> None:
         """References that balance ``dist`` at the station: Newton steps on the velocity and
         rate rows of the prediction model's own right-hand side (plus the disturbance) at the
         target, ``[A_c B_c] [dx; dv] = -f``, solved for roll, pitch and the inputs (weighted
         least norm, the trim's Jacobian). The target is then an equilibrium of the prediction
         to :data:`TARGET_TOL`, so that the plan's steady state has no offset."""
         w = self.config.weights
-        m = self.model
+        m = self.model if model is None else model
         lim = _limits(m)
         f = np.zeros(12)
         u = np.zeros(7)
@@ -469,6 +492,39 @@ class MPCController:
         return ep.V[idx].copy()
 
     # ------------------------------------------------------------------ deployable
+    def _lowpass_wind(self, w_now) -> np.ndarray:
+        """The oracle's winds (n, 3): the winds at the airships low-passed over ``wind_tau``
+        (the first step of an episode: the wind then)."""
+        out = np.zeros_like(w_now)
+        for i, ep in enumerate(self._episodes):
+            ep.wind = w_now[i].copy() if ep.wind is None else \
+                ep.wind + (self.dt / self.config.wind_tau) * (w_now[i] - ep.wind)
+            out[i] = ep.wind
+        return out
+
+    def _observe_truth(self, X0, winds, models) -> np.ndarray:
+        """The oracle's disturbance estimates (n, 3): the deployable's observer
+        (:meth:`_predicted_velocity_error`) on the true state, airship and mean wind."""
+        dists = np.zeros((len(X0), 3))
+        for i, ep in enumerate(self._episodes):
+            if ep.x_last is not None and ep.u_last is not None:
+                e = self._predicted_velocity_error(ep, X0[i], winds[i], models[i])
+                ep.dist = ep.dist + e / self.config.disturbance_tau
+            dists[i] = ep.dist
+        return dists
+
+    def _predicted_velocity_error(self, ep: _Episode, x, wind, model: AirshipModel
+                                  ) -> np.ndarray:
+        """The NED velocity of ``x`` less the one the model predicts from the last step's
+        state and command with the current disturbance estimate (m/s)."""
+        xp = np.zeros((2, 12))
+        v = pred.physical_to_virtual(ep.u_last)
+        pred.rollout(ep.x_last, v[None], self.H[:1], self.nsub[:1], wind, ep.dist, model.P,
+                     model._form, model.aero, _limits(model), xp)
+        S_now = _dcm(x[3], x[4], x[5])
+        S_pred = _dcm(xp[1, 3], xp[1, 4], xp[1, 5])
+        return S_now.T @ x[6:9] - S_pred.T @ xp[1, 6:9]
+
     def _estimate(self, o: np.ndarray):
         """State (n, 12) in each episode's own frame, mean wind and disturbance estimates."""
         from agents.controllers.lqr.policies import decode_observation
@@ -497,14 +553,7 @@ class MPCController:
                 ep.wind = ep.wind + (self.dt / cfg.wind_tau) * (w_now - ep.wind)
             if ep.x_last is not None and ep.u_last is not None:
                 # observer: velocity predicted by the nominal model from the last estimate
-                xp = np.zeros((2, 12))
-                v = pred.physical_to_virtual(ep.u_last)
-                m = self.model
-                pred.rollout(ep.x_last, v[None], self.H[:1], self.nsub[:1], ep.wind, ep.dist,
-                             m.P, m._form, m.aero, _limits(m), xp)
-                S_now = _dcm(X[i, 3], X[i, 4], X[i, 5])
-                S_pred = _dcm(xp[1, 3], xp[1, 4], xp[1, 5])
-                e = S_now.T @ X[i, 6:9] - S_pred.T @ xp[1, 6:9]
+                e = self._predicted_velocity_error(ep, X[i], ep.wind, self.model)
                 ep.dist = ep.dist + e / cfg.disturbance_tau
             winds[i] = ep.wind
             dists[i] = ep.dist

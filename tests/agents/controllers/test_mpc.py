@@ -286,3 +286,85 @@ def test_rollouts_tell_the_oracle_the_truth_and_its_plan_starts_there():
     r = rollout(pol, seed=4, wind_ned=(-3.0, 0.0, 0.0), max_episode_steps=30)
     assert len(r["actions"]) == 30 and not r["terminated"]
     np.testing.assert_allclose(pol._episodes[0].X[0], r["states"][-2], atol=1e-12)
+
+
+def _truth(env, params=None):
+    base = env.unwrapped
+    return {"state": base.state[None], "wind_ned": base.wind_ned[None],
+            "current_wind_ned": base.current_wind_ned[None],
+            "params": [base.model.params if params is None else params],
+            "station": np.asarray(base.station), "low": base.model.action_low,
+            "high": base.model.action_high}
+
+
+def test_oracle_observer_sees_nothing_on_its_own_airship():
+    """Ideal actuators, no noise, a constant wind, the oracle told the true airship: the
+    one-step prediction from the last state and command is the simulator's step (the same
+    RK4; one 0.1 s substep against the env's own), so the disturbance estimate stays at the
+    RK4 truncation, orders below the heaviness of the next test (0.05 m/s^2 and more)."""
+    env = gym.make("airship_gym/StationKeeping-v0", max_episode_steps=300).unwrapped
+    obs, _ = env.reset(seed=2, options={"wind_ned": np.array([-3.0, 1.0, 0.0])})
+    pol = make_controller("mpc-oracle")
+    worst = 0.0
+    for _ in range(300):
+        obs, _, term, _, _ = env.step(pol.act(obs[None], truth=_truth(env))[0])
+        assert not term
+        worst = max(worst, float(np.linalg.norm(pol._episodes[0].dist)))
+    assert worst < 1e-4
+
+
+def test_oracle_observer_takes_up_what_its_airship_misses():
+    """The oracle told the nominal airship while the env flies a heavy one (+3 %), in a
+    constant 2 m/s wind without noise: its observer converges to the acceleration the nominal
+    model misses (within 5 %) and the offset-free target holds the station within 0.15 m.
+    Without the observer the same oracle settles further off (its plan is balanced for the
+    wrong airship)."""
+    heavy = AirshipParams.as800().with_heaviness(0.03)
+    nominal = AirshipParams.as800()
+    w = np.array([-2.0, 0.0, 0.0])
+    offsets = {}
+    for observer in (True, False):
+        env = gym.make("airship_gym/StationKeeping-v0", params=heavy,
+                       max_episode_steps=900).unwrapped
+        obs, _ = env.reset(seed=1, options={"wind_ned": w})
+        pol = MPCController("oracle", config=MPCConfig(oracle_observer=observer))
+        for _ in range(900):
+            obs, _, term, _, _ = env.step(pol.act(obs[None], truth=_truth(env, nominal))[0])
+            assert not term
+        offsets[observer] = float(np.linalg.norm(env.state[:3] - env.station))
+        if observer:
+            ep = pol._episodes[0]
+            x, u = env.state, ep.u_last
+            S = np.asarray(pred.core.dcm_ned_to_body(*x[3:6])).reshape(3, 3)
+            gap = S.T @ (env.model.derivatives(x, u, w)[6:9]
+                         - AirshipModel(nominal).derivatives(x, u, w)[6:9])
+            assert np.linalg.norm(gap) > 0.05
+            np.testing.assert_allclose(np.linalg.norm(ep.dist), np.linalg.norm(gap),
+                                       rtol=0.05)
+    assert offsets[True] < 0.15
+    assert offsets[False] > 2 * offsets[True]
+
+
+def test_oracle_predicts_with_the_low_passed_wind_at_the_airship():
+    """``oracle_wind="now"``: the first step takes the wind at the airship, every later one
+    moves it by ``dt / wind_tau`` of the way to the new wind, so after ``k`` steps of a
+    constant ``b`` from ``a`` it is ``b + (a - b) (1 - dt / tau)^k``; ``"mean"`` predicts with
+    the mean wind whatever the wind at the airship."""
+    env = gym.make("airship_gym/StationKeeping-v0", max_episode_steps=50).unwrapped
+    obs, _ = env.reset(seed=3, options={"wind_ned": np.array([-2.0, 0.0, 0.0])})
+    a, b = np.array([-2.5, 0.3, 0.0]), np.array([-1.5, -0.2, 0.1])
+    pol = make_controller("mpc-oracle")
+    plain = MPCController("oracle", config=MPCConfig(oracle_wind="mean",
+                                                     oracle_observer=False))
+    k = 12
+    for j in range(k + 1):
+        truth = _truth(env)
+        truth["current_wind_ned"] = (a if j == 0 else b)[None]
+        pol.act(obs[None], truth=truth)
+        plain.act(obs[None], truth=truth)
+    tau, dt = pol.config.wind_tau, pol.dt
+    np.testing.assert_allclose(pol._episodes[0].wind, b + (a - b) * (1 - dt / tau) ** k,
+                               rtol=0, atol=1e-12)
+    assert plain._episodes[0].wind is None  # the mean wind, never filtered
+    with pytest.raises(ValueError, match="oracle_wind must be one of"):
+        MPCController("oracle", config=MPCConfig(oracle_wind="gusts"))

@@ -284,6 +284,28 @@ def test_sub_env_values_are_each_row_s_own_state_wind_and_last_action():
     assert vec.sub_env_values("state", indices=[1])[0].tolist() == states[1].tolist()
 
 
+def test_current_winds_are_each_row_s_wind_of_the_next_step():
+    """``current_winds_ned`` (what the oracle MPC is told): in turbulence each row's mean wind
+    plus its turbulence, as the single env of the same seed has it (``current_wind_ned``),
+    and not the mean wind; without turbulence or gusts, the mean wind itself."""
+    from airship_gym.envs.station_keeping import StationKeepingEnv
+
+    vec = StationKeepingVectorEnv(2, turbulence=1.0)
+    vec.reset(seed=5)
+    single = StationKeepingEnv(turbulence=1.0)
+    single.reset(seed=6)  # row 1
+    a = np.zeros((2, 7))
+    for _ in range(20):
+        vec.step(a)
+        single.step(a[1])
+    np.testing.assert_array_equal(vec.current_winds_ned[1], single.current_wind_ned)
+    assert np.linalg.norm(vec.current_winds_ned - vec.winds_ned, axis=1).min() > 1e-3
+    calm = StationKeepingVectorEnv(2)
+    calm.reset(seed=5)
+    calm.step(a)
+    np.testing.assert_array_equal(calm.current_winds_ned, calm.winds_ned)
+
+
 def test_sb3_adapter_renders():
     pytest.importorskip("pygame")
     venv = make_sb3_vec_env(2, render_mode="rgb_array")
