@@ -36,6 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument("--epochs", type=int, default=None,
                     help="passes over the aggregate per iteration")
     ap.add_argument("--seed", type=int, default=None, help="seed")
+    ap.add_argument("--teacher", default=None, choices=("mpc-oracle", "mpc"),
+                    help="the MPC that labels (default: the settings', mpc-oracle)")
     ap.add_argument("--resume", action="store_true",
                     help="continue after the last complete iteration")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -45,6 +47,7 @@ def main(argv=None) -> int:
                            steps_per_iteration=args.steps_per_iteration,
                            num_envs=args.num_envs, workers=args.workers, epochs=args.epochs,
                            seed=args.seed, resume=args.resume, settings=args.settings,
+                           overrides={"teacher": args.teacher},
                            progress=not args.no_progress)
     except (ValueError, FileExistsError) as e:
         print(f"{ap.prog}: error: {e}", file=sys.stderr)

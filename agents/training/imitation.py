@@ -2,7 +2,9 @@
 
 The teacher is the oracle model-predictive controller (``load_policy("mpc-oracle")``,
 :class:`agents.controllers.mpc.MPCController`), told the true state, airship and mean wind of
-every airship (:func:`agents.evaluation.episodes.oracle_truth`). The student is the policy
+every airship (:func:`agents.evaluation.episodes.oracle_truth`); the setting ``teacher:
+mpc`` makes the deployable MPC the teacher instead, which sees what the student sees (the
+observation, with its own wind and disturbance estimates). The student is the policy
 network of an SB3 PPO model with the shipped robust policy's ``policy_kwargs``; it sees what a
 deployed policy sees, the env's ``v1`` observation (sensor noise included), scaled by a
 ``VecNormalize`` whose statistics are the mean and variance of every observation labelled so
@@ -78,7 +80,10 @@ DATA_FIELDS = ("obs", "action", "executed", "teacher", "state", "wind_ned", "env
                "iteration")
 #: Settings that decide the data and the student; a resume keeps them.
 _FIXED = ("steps_per_iteration", "num_envs", "beta", "max_episode_steps", "seed", "epochs",
-          "batch_size", "learning_rate", "student", "env_kwargs")
+          "batch_size", "learning_rate", "student", "teacher", "env_kwargs")
+#: The controllers that can teach (names of :func:`agents.controllers.registry.load_policy`):
+#: the oracle MPC (told the truth) and the deployable one (what the student sees).
+TEACHERS = ("mpc-oracle", "mpc")
 _KEYS = ("iterations", "workers", *_FIXED)
 
 
@@ -127,6 +132,8 @@ def check_settings(s: dict[str, Any]) -> dict[str, Any]:
     if not out["env_kwargs"].get("integrator", False):
         raise ValueError("env_kwargs must observe the integrator (integrator: true): the "
                          "student is a v1 policy")
+    if out["teacher"] not in TEACHERS:
+        raise ValueError(f"teacher must be one of {TEACHERS}, got {out['teacher']!r}")
     if not isinstance(out["student"], str):
         raise ValueError(f"student must be a name of a shipped policy or a run folder, got "
                          f"{out['student']!r}")
@@ -166,9 +173,11 @@ def make_student(hp: dict[str, Any], seed: int):
 # ----------------------------------------------------------------------------- labelling
 def label_chunk(env_kwargs: dict, seeds: list[int], mix_seeds: list[int], steps: int,
                 beta: float, student_dir: str | None, max_episode_steps: int,
-                first_env: int = 0, progress=None) -> dict[str, Any]:
+                first_env: int = 0, progress=None, teacher: str = "mpc-oracle"
+                ) -> dict[str, Any]:
     """Fly ``len(seeds)`` airships for ``steps`` steps and label every visited state with the
-    oracle MPC's action (module docstring, steps 1-2).
+    ``teacher``'s action (module docstring, steps 1-2; the oracle MPC by default, or the
+    deployable ``"mpc"``, which sees what the student sees).
 
     ``student_dir`` (a folder with ``model.zip``/``vecnormalize.pkl`` or a ``(folder, model
     file, normalizer file)`` triple) flies with probability ``1 - beta`` per airship-step; None:
@@ -183,8 +192,10 @@ def label_chunk(env_kwargs: dict, seeds: list[int], mix_seeds: list[int], steps:
     n = len(seeds)
     venv = StationKeepingVectorEnv(num_envs=n, max_episode_steps=max_episode_steps,
                                    autoreset_mode="SameStep", num_threads=1, **env_kwargs)
-    teacher = load_policy("mpc-oracle")
+    teacher_name = teacher
+    teacher = load_policy(teacher_name)
     teacher.reset()
+    privileged = bool(getattr(teacher, "privileged", False))
     student = None
     if student_dir is not None:
         from agents.controllers.ppo.policy import PPOPolicy
@@ -206,7 +217,8 @@ def label_chunk(env_kwargs: dict, seeds: list[int], mix_seeds: list[int], steps:
     for t in range(T):
         truth = oracle_truth(venv)
         t0 = time.perf_counter()
-        a = np.clip(np.asarray(teacher.act(obs, truth=truth), dtype=np.float64), -1.0, 1.0)
+        a = np.clip(np.asarray(teacher.act(obs, truth=truth) if privileged
+                               else teacher.act(obs), dtype=np.float64), -1.0, 1.0)
         t1 = time.perf_counter()
         flies = np.array([r.random() < beta for r in rngs]) if student is not None \
             else np.ones(n, bool)
@@ -249,11 +261,12 @@ def _label(settings: dict, iteration: int, student, pool, bar) -> tuple[dict, di
     shares = [c for c in np.array_split(np.arange(n), w) if c.size]
     args = [(settings["env_kwargs"], [seeds[j] for j in c], [mix[j] for j in c], steps, beta,
              student, settings["max_episode_steps"], int(c[0])) for c in shares]
+    teacher = settings["teacher"]
     if pool is None:
-        parts = [label_chunk(*a, progress=(bar.update if bar is not None else None))
-                 for a in args]
+        parts = [label_chunk(*a, progress=(bar.update if bar is not None else None),
+                             teacher=teacher) for a in args]
     else:
-        futures = [pool.submit(label_chunk, *a) for a in args]
+        futures = [pool.submit(label_chunk, *a, teacher=teacher) for a in args]
         parts = []
         for f, c in zip(futures, shares, strict=True):
             parts.append(f.result())
@@ -443,7 +456,9 @@ def imitate(run_dir: str | Path, iterations: int | None = None,
         raise FileExistsError(f"{run_dir} holds an imitation run ({MANIFEST_FILE}): give "
                               "resume=True to continue it, or another folder")
     if manifest is not None:
-        given = {**(overrides or {}), **{k: v for k, v in args.items() if v is not None}}
+        # a run started before the teacher could be chosen was taught by the oracle
+        manifest["settings"].setdefault("teacher", "mpc-oracle")
+        given = {k: v for k, v in {**(overrides or {}), **args}.items() if v is not None}
         for key in _FIXED:
             if key in given and check_settings({**manifest["settings"], key: given[key]}
                                                )[key] != manifest["settings"][key]:
@@ -479,7 +494,7 @@ def imitate(run_dir: str | Path, iterations: int | None = None,
 
         bar = tqdm(total=s["iterations"] * s["steps_per_iteration"],
                    initial=len(done) * s["steps_per_iteration"], unit="label",
-                   desc=f"DAgger of mpc-oracle ({s['num_envs']} airships, "
+                   desc=f"DAgger of {s['teacher']} ({s['num_envs']} airships, "
                         f"{s['workers']} process{'es' if s['workers'] > 1 else ''})")
     pool = None
     if s["workers"] > 1 and len(done) < s["iterations"]:

@@ -21,6 +21,9 @@ seed: 0
 epochs: 30
 batch_size: 256
 learning_rate: 1.0e-3
+# The teacher: mpc-oracle (told the true state, airship and wind) or mpc (the deployable MPC,
+# which sees what the student sees and estimates the wind and the disturbance).
+teacher: mpc-oracle
 # The shipped policy whose config.yml gives the student's network (policy_kwargs) and PPO
 # hyperparameters, so that the result loads and warm-starts as a PPO run folder.
 student: robust

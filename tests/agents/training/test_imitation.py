@@ -136,6 +136,8 @@ def test_bad_arguments_raise_naming_them(tmp_path):
                             ({"batch_size": 0}, "batch_size"), ({"bogus": 1}, "bogus")]:
         with pytest.raises(ValueError, match=name):
             im.imitate(d, progress=False, overrides=overrides, **TINY)
+    with pytest.raises(ValueError, match="teacher must be one of"):
+        im.imitate(d, progress=False, overrides={"teacher": "lqr"}, **TINY)
     with pytest.raises(ValueError, match="resume"):
         im.imitate(d, progress=False, resume="yes", **TINY)
     assert not (d / im.MANIFEST_FILE).exists()
@@ -147,9 +149,31 @@ def test_an_existing_run_is_resumed_only_with_its_settings(run):
         im.imitate(d, iterations=2, progress=False, **TINY)
     with pytest.raises(ValueError, match="seed"):
         im.imitate(d, iterations=2, resume=True, progress=False, **{**TINY, "seed": 4})
+    with pytest.raises(ValueError, match="teacher"):
+        im.imitate(d, iterations=2, resume=True, progress=False,
+                   overrides={"teacher": "mpc"}, **TINY)
     # nothing left to do: the manifest comes back unchanged
     m = im.imitate(d, iterations=2, resume=True, progress=False, **TINY)
     assert len(m["iterations"]) == 2
+    assert m["settings"]["teacher"] == "mpc-oracle"
+
+
+def test_the_deployable_teacher_labels_what_it_would_fly(tmp_path):
+    """``teacher: mpc``: a fresh deployable MPC fed the stored observations (it is told
+    nothing else) gives the stored labels, and where it flew the executed action is its
+    label."""
+    d = tmp_path / "run"
+    im.imitate(d, iterations=1, progress=False, overrides={"teacher": "mpc"}, **TINY)
+    data = im.load_dataset(d)
+    assert json.loads((d / im.MANIFEST_FILE).read_text())["settings"]["teacher"] == "mpc"
+    for j in range(TINY["num_envs"]):
+        rows = np.flatnonzero(data["env"] == j)
+        teacher = load_policy("mpc")
+        teacher.reset()
+        for r in rows:
+            a = np.clip(teacher.act(data["obs"][r][None]), -1.0, 1.0)
+            np.testing.assert_allclose(a[0], data["action"][r], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(data["executed"], data["action"])
 
 
 def test_the_command_line_reports_bad_arguments(tmp_path, capsys):
