@@ -450,10 +450,13 @@ class StationKeepingVectorEnv(VectorEnv):
             K.vec_step(A, E, C, P, R, obs, stepped, codes)
             return
         if self._pool is None:
-            self._pool = ThreadPoolExecutor(self.num_threads,
+            self._pool = ThreadPoolExecutor(self.num_threads - 1,
                                             thread_name_prefix="airship_gym-vector")
+        # the last share runs in this thread, which would otherwise only wait
+        *others, own = self._slices
         futures = [self._pool.submit(K.vec_step, A[s], E[s], C, P[s], R[s], obs[s], stepped[s],
-                                     codes[s]) for s in self._slices]
+                                     codes[s]) for s in others]
+        K.vec_step(A[own], E[own], C, P[own], R[own], obs[own], stepped[own], codes[own])
         for f in futures:
             f.result()
 
