@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.training.imitation import imitate
+from agents.training.imitation import TEACHERS, imitate
 
 
 def main(argv=None) -> int:
@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--epochs", type=int, default=None,
                     help="passes over the aggregate per iteration")
     ap.add_argument("--seed", type=int, default=None, help="seed")
-    ap.add_argument("--teacher", default=None, choices=("mpc-oracle", "mpc"),
+    ap.add_argument("--teacher", default=None, choices=TEACHERS,
                     help="the MPC that labels (default: the settings', mpc-oracle)")
     ap.add_argument("--resume", action="store_true",
                     help="continue after the last complete iteration")

@@ -66,7 +66,8 @@ import yaml
 
 from agents.io import atomic_write, atomic_write_json, atomic_write_yaml
 
-__all__ = ["DATA_FIELDS", "MANIFEST_FILE", "check_settings", "env_seeds", "fit_normalizer",
+__all__ = ["DATA_FIELDS", "MANIFEST_FILE", "TEACHERS", "check_settings", "env_seeds",
+           "fit_normalizer",
            "imitate", "label_chunk", "load_dataset", "load_settings", "make_student",
            "student_loss", "train_student"]
 
@@ -192,8 +193,7 @@ def label_chunk(env_kwargs: dict, seeds: list[int], mix_seeds: list[int], steps:
     n = len(seeds)
     venv = StationKeepingVectorEnv(num_envs=n, max_episode_steps=max_episode_steps,
                                    autoreset_mode="SameStep", num_threads=1, **env_kwargs)
-    teacher_name = teacher
-    teacher = load_policy(teacher_name)
+    teacher = load_policy(teacher)
     teacher.reset()
     privileged = bool(getattr(teacher, "privileged", False))
     student = None

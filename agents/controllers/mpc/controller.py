@@ -241,8 +241,9 @@ class MPCController:
         """Normalized actions (n, 7) for a batch of observations (n, obs_dim).
 
         ``truth`` (the oracle only, given by the evaluation loop): ``state`` (n, 12),
-        ``wind_ned`` (n, 3) mean winds, ``params`` (n AirshipParams), ``station`` (3,),
-        ``low``/``high`` the env's physical action bounds.
+        ``wind_ned`` (n, 3) mean winds, ``current_wind_ned`` (n, 3) the winds at the airships
+        (without it the oracle predicts with the mean winds), ``params`` (n AirshipParams),
+        ``station`` (3,), ``low``/``high`` the env's physical action bounds.
         """
         o = np.asarray(obs, dtype=np.float64)
         single = o.ndim == 1
@@ -254,15 +255,18 @@ class MPCController:
             self._episodes = [_Episode() for _ in range(n)]
         if self.privileged:
             X0 = np.asarray(truth["state"], dtype=float)
-            winds = np.asarray(truth["wind_ned"], dtype=float)
-            trim_winds = winds
-            if self.config.oracle_wind == "now":
-                winds = self._lowpass_wind(np.asarray(truth.get("current_wind_ned", winds),
-                                                      dtype=float))
+            trim_winds = np.asarray(truth["wind_ned"], dtype=float)  # the mean winds
+            winds = trim_winds
+            if self.config.oracle_wind == "now":  # without it in truth: the mean wind
+                now = np.asarray(truth.get("current_wind_ned", trim_winds), dtype=float)
+                winds = np.stack([self._lowpass_wind(ep, now[i])
+                                  for i, ep in enumerate(self._episodes)])
             station = np.asarray(truth.get("station", np.zeros(3)), dtype=float)
             models = [self._model_of(p) for p in truth["params"]]
-            dists = (self._observe_truth(X0, winds, models) if self.config.oracle_observer
-                     else np.zeros((n, 3)))
+            dists = np.zeros((n, 3))
+            if self.config.oracle_observer:
+                for i, ep in enumerate(self._episodes):
+                    dists[i] = self._observe(ep, X0[i], winds[i], models[i])
             low = np.asarray(truth.get("low", self.model.action_low))
             high = np.asarray(truth.get("high", self.model.action_high))
         else:
@@ -426,14 +430,14 @@ class MPCController:
         ep.x_goal = None
         ep.trim_wind = wind_seen
 
-    def _retarget(self, ep: _Episode, dist, wind, model: AirshipModel | None = None) -> None:
+    def _retarget(self, ep: _Episode, dist, wind, model: AirshipModel) -> None:
         """References that balance ``dist`` at the station: Newton steps on the velocity and
         rate rows of the prediction model's own right-hand side (plus the disturbance) at the
         target, ``[A_c B_c] [dx; dv] = -f``, solved for roll, pitch and the inputs (weighted
         least norm, the trim's Jacobian). The target is then an equilibrium of the prediction
         to :data:`TARGET_TOL`, so that the plan's steady state has no offset."""
         w = self.config.weights
-        m = self.model if model is None else model
+        m = model
         lim = _limits(m)
         f = np.zeros(12)
         u = np.zeros(7)
@@ -492,44 +496,35 @@ class MPCController:
         return ep.V[idx].copy()
 
     # ------------------------------------------------------------------ deployable
-    def _lowpass_wind(self, w_now) -> np.ndarray:
-        """The oracle's winds (n, 3): the winds at the airships low-passed over ``wind_tau``
-        (the first step of an episode: the wind then)."""
-        out = np.zeros_like(w_now)
-        for i, ep in enumerate(self._episodes):
-            ep.wind = w_now[i].copy() if ep.wind is None else \
-                ep.wind + (self.dt / self.config.wind_tau) * (w_now[i] - ep.wind)
-            out[i] = ep.wind
-        return out
+    def _lowpass_wind(self, ep: _Episode, w_now) -> np.ndarray:
+        """``ep``'s wind moved ``dt / wind_tau`` of the way to ``w_now`` (at an episode's first
+        step: ``w_now``); the deployable's air-data estimate and the oracle's wind at the
+        airship are filtered alike."""
+        ep.wind = np.array(w_now, dtype=float) if ep.wind is None else \
+            ep.wind + (self.dt / self.config.wind_tau) * (w_now - ep.wind)
+        return ep.wind
 
-    def _observe_truth(self, X0, winds, models) -> np.ndarray:
-        """The oracle's disturbance estimates (n, 3): the deployable's observer
-        (:meth:`_predicted_velocity_error`) on the true state, airship and mean wind."""
-        dists = np.zeros((len(X0), 3))
-        for i, ep in enumerate(self._episodes):
-            if ep.x_last is not None and ep.u_last is not None:
-                e = self._predicted_velocity_error(ep, X0[i], winds[i], models[i])
-                ep.dist = ep.dist + e / self.config.disturbance_tau
-            dists[i] = ep.dist
-        return dists
-
-    def _predicted_velocity_error(self, ep: _Episode, x, wind, model: AirshipModel
-                                  ) -> np.ndarray:
-        """The NED velocity of ``x`` less the one the model predicts from the last step's
-        state and command with the current disturbance estimate (m/s)."""
+    def _observe(self, ep: _Episode, x, wind, model: AirshipModel) -> np.ndarray:
+        """The disturbance observer, one step: ``ep.dist`` moved by the NED velocity of ``x``
+        less the one ``model`` predicts from the last step's state and command in ``wind``
+        with the current estimate, over ``disturbance_tau`` (nothing at an episode's first
+        step). Returns the estimate (NED, m/s^2)."""
+        if ep.x_last is None or ep.u_last is None:
+            return ep.dist
         xp = np.zeros((2, 12))
         v = pred.physical_to_virtual(ep.u_last)
         pred.rollout(ep.x_last, v[None], self.H[:1], self.nsub[:1], wind, ep.dist, model.P,
                      model._form, model.aero, _limits(model), xp)
         S_now = _dcm(x[3], x[4], x[5])
         S_pred = _dcm(xp[1, 3], xp[1, 4], xp[1, 5])
-        return S_now.T @ x[6:9] - S_pred.T @ xp[1, 6:9]
+        e = S_now.T @ x[6:9] - S_pred.T @ xp[1, 6:9]
+        ep.dist = ep.dist + e / self.config.disturbance_tau
+        return ep.dist
 
     def _estimate(self, o: np.ndarray):
         """State (n, 12) in each episode's own frame, mean wind and disturbance estimates."""
         from agents.controllers.lqr.policies import decode_observation
 
-        cfg = self.config
         d = decode_observation(o)
         n = o.shape[0]
         X = np.zeros((n, 12))
@@ -546,17 +541,9 @@ class MPCController:
             X[i, 3], X[i, 4], X[i, 5] = phi, theta, ep.psi
             X[i, 6:9] = d["R_hb"][i].T @ d["vel_h"][i]
             X[i, 9:12] = (p, q, r)
-            w_now = Rz @ d["wind_h"][i]
-            if ep.wind is None:
-                ep.wind = w_now
-            else:
-                ep.wind = ep.wind + (self.dt / cfg.wind_tau) * (w_now - ep.wind)
-            if ep.x_last is not None and ep.u_last is not None:
-                # observer: velocity predicted by the nominal model from the last estimate
-                e = self._predicted_velocity_error(ep, X[i], ep.wind, self.model)
-                ep.dist = ep.dist + e / cfg.disturbance_tau
-            winds[i] = ep.wind
-            dists[i] = ep.dist
+            winds[i] = self._lowpass_wind(ep, Rz @ d["wind_h"][i])
+            # observer: velocity predicted by the nominal model from the last estimate
+            dists[i] = self._observe(ep, X[i], ep.wind, self.model)
         return X, winds, dists
 
 
